@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""One entry point for the project: set up, demo, test, build the Blender extension.
+
+    python3 build.py setup            make .venv and install the project (and its pinned deps)
+    python3 build.py demo             set up when needed, then run the main job on examples/
+    python3 build.py test [ARGS]      set up when needed, then run the test suite (ARGS go to pytest)
+    python3 build.py addon [--wheels DIR]   write dist/ca2t_articulation-<version>.zip
+
+Only the standard library is used here, so this runs on a fresh machine with nothing installed.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+PY = VENV / "bin" / "python"
+STAMP = VENV / ".ca2t-setup"
+
+
+def _requirements_hash() -> str:
+    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+
+
+def _run(cmd: list, **kw) -> None:
+    print("+", " ".join(str(c) for c in cmd), flush=True)
+    subprocess.run([str(c) for c in cmd], check=True, cwd=kw.pop("cwd", ROOT), **kw)
+
+
+def setup(force: bool = False) -> None:
+    """Create .venv and install the project into it; a no-op when already up to date."""
+    if sys.version_info[:2] != (3, 11):
+        sys.exit(f"CA2T needs Python 3.11 (bpy==5.0.1 is built for it); this is {sys.version.split()[0]}")
+    if not force and STAMP.exists() and STAMP.read_text() == _requirements_hash() and PY.exists():
+        return
+    if not PY.exists():
+        print(f"creating {VENV}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(VENV)
+    # torch is named with its exact version first so pip takes the local CPU build.
+    _run([PY, "-m", "pip", "install", "-q", "--upgrade", "pip"])
+    _run([PY, "-m", "pip", "install", "torch==2.13.0"])
+    _run([PY, "-m", "pip", "install", "-e", f"{ROOT}[test]"])
+    STAMP.write_text(_requirements_hash())
+
+
+def test(pytest_args: list[str]) -> int:
+    setup()
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([str(PY), "-m", "pytest", *pytest_args], cwd=ROOT, env=env)
+    return proc.returncode
+
+
+def demo() -> int:
+    setup()
+    from_here = [str(PY), "-m", "ca2t_core", "demo"]
+    print("+", " ".join(from_here), flush=True)
+    return subprocess.run(from_here, cwd=ROOT).returncode
+
+
+def addon(wheels: str | None) -> int:
+    setup()
+    cmd = [str(PY), str(ROOT / "blender_addon" / "package.py")]
+    if wheels:
+        cmd += ["--wheels", wheels]
+    return subprocess.run(cmd, cwd=ROOT).returncode
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("setup", help="create .venv and install everything")
+    p.add_argument("--force", action="store_true", help="reinstall even when up to date")
+    sub.add_parser("demo", help="set up when needed and run the demo on examples/")
+    sub.add_parser("test", help="set up when needed and run the test suite", add_help=False)
+    p = sub.add_parser("addon", help="build the Blender extension zip into dist/")
+    p.add_argument("--wheels", help="folder of wheels to bundle for offline machines")
+    args, rest = parser.parse_known_args(argv)
+    if args.command == "setup":
+        setup(force=args.force)
+        return 0
+    if args.command == "demo":
+        return demo()
+    if args.command == "test":
+        return test(rest)
+    if args.command == "addon":
+        return addon(args.wheels)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
