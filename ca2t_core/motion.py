@@ -70,10 +70,16 @@ class MotionParams:
         return m
 
     def canonical(self) -> "MotionParams":
-        """The same motion with a non-negative magnitude (``(a, m) == (-a, -m)``)."""
-        if self.magnitude >= 0:
+        """The same motion in its one stored form: non-negative magnitude (``(a, m) == (-a, -m)``)
+        and ``origin`` the point of the axis closest to the frame origin (any point of the axis
+        gives the same motion, but the Origin metric compares points, so data, network and
+        baselines all use this one)."""
+        origin = self.origin - np.dot(self.origin, self.axis) * self.axis
+        if self.magnitude >= 0 and np.allclose(origin, self.origin, rtol=0, atol=1e-12):
             return self
-        return MotionParams(self.type, -self.axis, self.origin, -self.magnitude)
+        if self.magnitude >= 0:
+            return MotionParams(self.type, self.axis, origin, self.magnitude)
+        return MotionParams(self.type, -self.axis, origin, -self.magnitude)
 
     def scaled(self, t: float) -> "MotionParams":
         """Magnitude times ``t``: 0 is rest, (0, 1) interpolates, > 1 extrapolates."""
