@@ -82,12 +82,15 @@ class Mesh:
 class Link:
     """A rigid part. ``parent`` is the link it hangs from (None for the root), after fixed joints
     were merged into their parent and joint-less helper links collapsed. ``label`` is the
-    semantic name (``door``, ``drawer``, ``lid``...) from ``semantics.txt``."""
+    semantic name (``door``, ``drawer``, ``lid``...) from ``semantics.txt``. ``visuals``: the
+    URDF visuals concatenated in ``mesh``, in face order, as ``(name, face count)`` pairs (empty
+    when unknown; the PartNet-Mobility writer then writes the mesh as one visual)."""
 
     name: str
     mesh: Mesh
     parent: Optional[str] = None
     label: str = ""
+    visuals: list = field(default_factory=list)
 
 
 @dataclass
