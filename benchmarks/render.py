@@ -1,0 +1,71 @@
+"""Rendering throughput: procedural objects, 224 x 224, Workbench, ground truth included.
+
+    .venv/bin/python benchmarks/render.py [--objects 10] [--per-object 20] [--jobs 1 2] [--blender PATH | --use-bpy-module]
+
+Generates the objects (the procedural generator, as ``ca2t generate`` does), then times ``ca2t render`` end to end for each
+``--jobs`` value into a fresh folder: Blender start-up, scene building, every image, its JSON,
+the per-object point files and ``splits.json``. Prints one ``images/s: X`` line per run, the
+last for the most processes.
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from ca2t_core.partnet import write_object  # noqa: E402
+from ca2t_core.procedural.generator import generate  # noqa: E402
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--objects", type=int, default=10)
+    p.add_argument("--per-object", type=int, default=20)
+    p.add_argument("--resolution", type=int, default=224)
+    p.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--blender", help="a Blender binary (default: as `ca2t render` finds one)")
+    p.add_argument("--use-bpy-module", action="store_true")
+    p.add_argument("--extra", nargs=argparse.REMAINDER, default=[], help="more `ca2t render` options")
+    args = p.parse_args(argv)
+
+    with tempfile.TemporaryDirectory(prefix="ca2t_bench_") as tmp:
+        objects = Path(tmp) / "objects"
+        for obj in generate(args.objects, args.seed):
+            write_object(obj, objects / obj.name)
+        n_faces = 0
+        for obj in objects.glob("*/textured_objs/*.obj"):
+            n_faces += sum(1 for line in obj.open() if line.startswith("f "))
+        print(f"{args.objects} procedural objects, {n_faces / args.objects:.0f} triangles each on average; "
+              f"{args.per_object} images each at {args.resolution} px")
+        for jobs in args.jobs:
+            out = Path(tmp) / f"data_{jobs}"
+            cmd = [sys.executable, "-m", "ca2t_core", "render", "--objects", str(objects), "--out", str(out),
+                   "--per-object", str(args.per_object), "--seed", str(args.seed),
+                   "--resolution", str(args.resolution), "--jobs", str(jobs), "--quiet",
+                   "--objects-per-process", str(max(1, -(-args.objects // jobs)))]
+            if args.blender:
+                cmd += ["--blender", args.blender]
+            if args.use_bpy_module:
+                cmd += ["--use-bpy-module"]
+            start = time.time()
+            proc = subprocess.run(cmd + args.extra, cwd=ROOT, capture_output=True, text=True)
+            seconds = time.time() - start
+            if proc.returncode != 0:
+                print(proc.stdout + proc.stderr, file=sys.stderr)
+                return proc.returncode
+            images = len(list((out / "samples").glob("*.json")))
+            print(f"jobs {jobs}: {images} images in {seconds:.1f} s")
+            print(f"images/s: {images / seconds:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+"""Procedural articulated objects: the category registry, one object from a category and a
+seeded stream of objects.
+
+Object ``i`` of ``generate(count, seed)`` draws everything from its own generator seeded with
+``np.random.SeedSequence(seed, spawn_key=(i,))``, so the same seed gives the same objects byte
+for byte whatever ``count`` is, and object ``i`` can be made alone. Categories go round-robin in
+the order of :data:`CATEGORIES`, so any run of ``len(CATEGORIES)`` consecutive objects holds every
+category once.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..articulated import ArticulatedObject
+from . import appliances, containers, fixtures, storage
+from .builder import GenerationError, ObjectBuilder
+
+# category -> (function filling an ObjectBuilder from an rng, label of the body link)
+CATEGORIES = {
+    "StorageFurniture": (storage.storage_furniture, "body"),
+    "DrawerChest": (storage.drawer_chest, "body"),
+    "Wardrobe": (storage.wardrobe, "body"),
+    "Table": (storage.table, "body"),
+    "Refrigerator": (appliances.refrigerator, "body"),
+    "Microwave": (appliances.microwave, "body"),
+    "Oven": (appliances.oven, "body"),
+    "Dishwasher": (appliances.dishwasher, "body"),
+    "WashingMachine": (appliances.washing_machine, "body"),
+    "Safe": (appliances.safe, "body"),
+    "Laptop": (containers.laptop, "base"),
+    "Box": (containers.box, "body"),
+    "Chest": (containers.chest, "body"),
+    "TrashCan": (containers.trash_can, "body"),
+    "Suitcase": (containers.suitcase, "body"),
+    "KitchenPot": (containers.kitchen_pot, "body"),
+    "Toilet": (fixtures.toilet, "body"),
+    "Door": (fixtures.door, "frame"),
+    "Window": (fixtures.window, "frame"),
+    "Faucet": (fixtures.faucet, "body"),
+}
+
+MAX_TRIES = 20
+
+
+def object_name(seed: int, index: int) -> str:
+    """Folder name of object ``index`` of seed ``seed``: ``p<seed>_<index:05d>``."""
+    return f"p{seed}_{index:05d}"
+
+
+def object_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator object ``index`` of seed ``seed`` draws from (independent of the count)."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
+
+
+def category_of(index: int) -> str:
+    names = list(CATEGORIES)
+    return names[index % len(names)]
+
+
+def generate_object(category: str, rng: np.random.Generator, name: str) -> ArticulatedObject:
+    """One object of ``category`` drawn from ``rng``, named ``name`` (canonical frame, metres).
+
+    A draw that breaks a rule (no moving part with 5% of the surface area) is redrawn from the
+    same ``rng``, so the result stays a function of the rng's state.
+    """
+    if category not in CATEGORIES:
+        raise KeyError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
+    fill, body_label = CATEGORIES[category]
+    last = None
+    for _ in range(MAX_TRIES):
+        builder = ObjectBuilder(name, category, body_label)
+        fill(builder, rng)
+        try:
+            return builder.build()
+        except GenerationError as exc:
+            last = exc
+    raise GenerationError(f"{category}: no valid object in {MAX_TRIES} draws ({last})")
+
+
+def generate(count: int, seed: int, start: int = 0):
+    """Objects ``start .. start + count - 1`` of seed ``seed``, one at a time."""
+    for i in range(start, start + count):
+        yield generate_object(category_of(i), object_rng(seed, i), object_name(seed, i))

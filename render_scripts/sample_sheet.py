@@ -1,0 +1,122 @@
+"""A contact sheet of rendered samples with their ground truth drawn on top.
+
+    .venv/bin/python render_scripts/sample_sheet.py --data DIR --out docs/samples_contact_sheet.png
+
+Per tile: the image; the outline (2D convex hull) of the moving links' points moved by the
+ground-truth motion and projected with the ground-truth camera (green); an arrow from where the
+part's centre is at rest to where it is in the image (yellow: the motion's sign); category,
+motion type and magnitude. If the frames or signs were wrong, outlines would miss the parts.
+
+Runs in the project's Python (numpy + PIL), not in Blender. ``docs/samples_contact_sheet.png`` is
+32 procedural objects (``generate(32, seed=0)``), one image each:
+``ca2t render --objects OBJ --out DATA --per-object 1 --seed 0``, then this script on ``DATA``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from ca2t_core.camera import CameraPose  # noqa: E402
+from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """(H, 2) hull of (N, 2) points, counter-clockwise (Andrew's monotone chain)."""
+    p = np.unique(np.asarray(points, dtype=np.float64), axis=0)
+    if len(p) < 3:
+        return p
+    p = p[np.lexsort((p[:, 1], p[:, 0]))]
+
+    def half(seq):
+        out = []
+        for q in seq:
+            while len(out) >= 2 and np.cross(out[-1] - out[-2], q - out[-2]) <= 0:
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = half(p), half(p[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def annotate(data: Path, gt: dict, scale: int = 1):
+    """The sample's image (PIL, RGB) with its ground truth drawn on it."""
+    from PIL import Image, ImageDraw
+    img = Image.open(data / "samples" / f"{gt['id']}.png").convert("RGB")
+    if scale != 1:
+        img = img.resize((img.width * scale, img.height * scale), Image.BICUBIC)
+    pts = np.load(data / "objects" / gt["object"] / "points.npz")
+    names = [str(n) for n in pts["link_names"]]
+    rest = pts["seg_points"][np.isin(pts["seg_labels"], [names.index(n) for n in gt["moving_links"]])]
+    motion = MotionParams.from_dict(gt["motion"])
+    moved = apply_motion(rest, motion)
+    pose = CameraPose.from_dict(gt["pose"])
+    uv, _ = pose.project(moved, img.width, img.height)
+    draw = ImageDraw.Draw(img)
+    hull = convex_hull(uv[np.all(np.isfinite(uv), axis=1)])
+    if len(hull) >= 3:
+        draw.line([tuple(q) for q in hull] + [tuple(hull[0])], fill=(40, 255, 40), width=2)
+    (a, b), _ = pose.project(np.stack([rest.mean(0), moved.mean(0)]), img.width, img.height)
+    if np.linalg.norm(b - a) > 3:
+        draw.line([tuple(a), tuple(b)], fill=(255, 230, 0), width=2)
+        d = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-d[1], d[0]])
+        draw.polygon([tuple(b), tuple(b - 8 * d + 4 * n), tuple(b - 8 * d - 4 * n)], fill=(255, 230, 0))
+    mag = motion.magnitude
+    amount = f"{np.degrees(mag):.0f} deg" if motion.type == "revolute" else f"{mag:.2f}"
+    label = f"{gt['category']}  {motion.type} {amount}"
+    draw.rectangle([0, 0, img.width, 13], fill=(0, 0, 0))
+    draw.text((3, 1), label, fill=(255, 255, 255))
+    return img
+
+
+def contact_sheet(data, out, count: int = 32, cols: int = 8, ids=None, palette: bool = True) -> list:
+    """Write a ``cols``-wide sheet of ``count`` samples of dataset ``data`` to ``out``: one sample
+    per object first (round robin), so the sheet shows as many objects as it can. Returns ids."""
+    from PIL import Image
+    data = Path(data)
+    if ids is None:
+        by_object = {}
+        for p in sorted((data / "samples").glob("*.json")):
+            by_object.setdefault(p.stem.rsplit("_", 1)[0], []).append(p.stem)
+        ids, k = [], 0
+        while len(ids) < count and any(k < len(v) for v in by_object.values()):
+            ids += [v[k] for v in by_object.values() if k < len(v)]
+            k += 1
+        ids = ids[:count]
+    tiles = [annotate(data, json.loads((data / "samples" / f"{i}.json").read_text())) for i in ids]
+    w, h = tiles[0].size
+    rows = (len(tiles) + cols - 1) // cols
+    sheet = Image.new("RGB", (cols * w, rows * h), (255, 255, 255))
+    for n, t in enumerate(tiles):
+        sheet.paste(t, ((n % cols) * w, (n // cols) * h))
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    if palette:  # a 256-colour PNG is a quarter of the size: rendered noise does not compress
+        sheet = sheet.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    sheet.save(out, optimize=True)
+    return ids
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--data", required=True, help="a dataset folder written by `ca2t render`")
+    p.add_argument("--out", required=True, help="PNG to write")
+    p.add_argument("--count", type=int, default=32)
+    p.add_argument("--cols", type=int, default=8)
+    p.add_argument("--full-colour", action="store_true", help="save 24-bit (default: 256 colours)")
+    args = p.parse_args(argv)
+    ids = contact_sheet(args.data, args.out, args.count, args.cols, palette=not args.full_colour)
+    print(f"wrote {args.out} with {len(ids)} samples")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
