@@ -37,18 +37,41 @@ class Config:
     shape_feature: int = 256            # s
     pose_hidden: tuple = (800, 400, 200)
     seg_hidden: int = 256
+    pointnet_hidden: tuple = (64, 128, 1024)   # per-point MLP widths of the shape encoder
+    joint_layers: int = 1               # FC(512, 512)-BN-ReLU layers after [h, s] (z stays 512)
+    # Per-point input x of the segmentation branch. "xyz" is the paper; "fourier" adds
+    # sin/cos(2^k pi x), k < fourier_frequencies (plain xyz stalled near 75% per-point accuracy).
+    seg_point_encoding: str = "xyz"
+    fourier_frequencies: int = 6
+    # Also feed each query point the max-pooled PointNet feature of its part (the link in
+    # training, the candidate part at inference) and the part's share of the shape points.
+    seg_part_feature: bool = False
 
     # ---- losses and optimisation (paper Sec. 3.2) --------------------------------------------
     lambda_pose: float = 2.0
     lambda_type: float = 1.0
     lambda_motion: float = 8.0
     lambda_seg: float = 1.0
+    huber_delta: float = 1.0
+    # Not in the paper (0 = off): a part-level term, cross-entropy over each sample's parts of
+    # the mean movable logit of the part's query points, target the moving part(s). It trains
+    # the decision inference makes (which part moves) rather than each point on its own.
+    lambda_part_seg: float = 0.0
+    # The magnitude head predicts magnitude * scale: revolute radians (~0.2-2) keep scale 1,
+    # prismatic normalized units (~0.05-0.5) are scaled by 4 so their Huber loss is not tiny.
+    revolute_magnitude_scale: float = 1.0
+    prismatic_magnitude_scale: float = 4.0
     lr: float = 1e-3
     lr_final: float = 1e-4
     batch_size: int = 128
     epochs: int = 50
     final_epochs: int = 10              # extra epochs at lr_final
     views_per_object: int = 1           # images of one object per batch (shape encoded once)
+    seed: int = 0
+    log_every: int = 50                 # steps between JSONL step records
+    checkpoint_minutes: float = 5.0     # atomic checkpoint at least this often (and per epoch)
+    val_max_samples: int = 512          # validation samples scored after each epoch
+    freqmot_clusters: int = 8           # k of the k-means behind FreqMot's "most frequent cluster"
 
     # ---- inference ---------------------------------------------------------------------------
     movable_threshold: float = 0.5      # a part moves when > this share of its points are movable
@@ -70,7 +93,25 @@ class Config:
 
 
 PRESETS = {
+    # The paper's configuration (Sec. 3.2, 4.1, appendix A).
     "paper": Config(),
+    # What fits 2 CPU cores (throughput in benchmarks/train_throughput.py and the README):
+    # ResNet width 32 at 128 px, 1024 shape points, 4 views of an object per batch (its cloud
+    # encoded once), 500 segmentation points, Fourier features + part feature for segmentation.
+    "cpu": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
+                  pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
+                  seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
+                  final_epochs=5, preset="cpu"),
+    # The same model as "cpu" but the paper's plain-xyz segmentation input (for comparison).
+    "cpu_xyz": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
+                      pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
+                      epochs=25, final_epochs=5, preset="cpu_xyz"),
+    # Tests: seconds per step.
+    "tiny": Config(resolution=32, resnet_width=8, shape_points=128, seg_points=64, part_points=16,
+                   pointnet_hidden=(16, 32, 64), pose_hidden=(64, 32, 32), seg_hidden=32,
+                   image_feature=32, shape_feature=32, batch_size=8, views_per_object=2,
+                   seg_point_encoding="fourier", fourier_frequencies=3, seg_part_feature=True,
+                   epochs=2, final_epochs=1, log_every=2, val_max_samples=16, preset="tiny"),
 }
 
 

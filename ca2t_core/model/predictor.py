@@ -1,0 +1,248 @@
+"""``Predictor``: CA2T-Net loaded once; (image, mesh with candidate parts) -> pose, moving part,
+motion in the caller's frame. The add-on, ``ca2t transfer`` and ``ca2t evaluate`` all use it.
+
+Inference as in the paper (Sec. 3.2): ``points_per_part`` (100) points are sampled on each
+candidate part; a part moves when more than ``threshold`` (50%) of its points are called movable.
+When no part passes, the part with the highest mean movable probability moves: the paper leaves
+that case open (it lists "no part segmented" as a failure mode). A mesh with a single candidate
+part is split per face instead: each face's centroid is classified and the movable faces form
+the moving part (``Prediction.face_parts`` then holds 0 = static, 1 = moving).
+
+The network predicts no field of view or distance; the returned ``CameraPose`` carries the middle
+of the training fov range and the distance that frames the unit box at that fov.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import UNIT_BOX_RADIUS, CameraPose, fit_distance
+from ..errors import InputError, WeightsError
+from ..frame import Normalization
+from ..motion import MotionParams
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "ca2t_net.pt"
+SEG_CHUNK = 8192  # query points per segmentation pass (per-point work is independent in eval)
+
+
+@dataclass
+class Prediction:
+    """What the predictor says about one (image, mesh) pair.
+
+    ``pose``: camera pose relative to the normalized object; ``motion``: in the caller's frame
+    (the frame of the vertices given), canonical sign (magnitude >= 0); ``motion_normalized``:
+    the same in the normalized frame; ``part_probabilities`` (P,) mean P(movable) of each
+    candidate's points; ``part_movable_share`` (P,) share of its points called movable;
+    ``moving_parts`` (P,) bool; ``face_parts`` (F,) int64 candidate id per face (ids 0..P-1).
+    """
+
+    pose: CameraPose
+    motion: MotionParams
+    motion_normalized: MotionParams
+    normalization: Normalization
+    part_probabilities: np.ndarray
+    part_movable_share: np.ndarray
+    moving_parts: np.ndarray
+    face_parts: np.ndarray
+    point_probabilities: np.ndarray = field(default=None, repr=False)  # (P, K) or (F,) per face
+
+    def moving_faces(self) -> np.ndarray:
+        """(F,) bool: faces of the moving parts."""
+        return self.moving_parts[self.face_parts]
+
+    def to_dict(self) -> dict:
+        """The transfer JSON (``CONVENTIONS.md``): ``motion``, ``motion_normalized``, ``pose``,
+        ``parts`` [{``faces``, ``probability``, ``moving``}], plus ``normalization``."""
+        parts = []
+        for p in range(len(self.moving_parts)):
+            parts.append({"faces": np.flatnonzero(self.face_parts == p).tolist(),
+                          "probability": float(self.part_probabilities[p]),
+                          "movable_share": float(self.part_movable_share[p]),
+                          "moving": bool(self.moving_parts[p])})
+        return {"motion": self.motion.to_dict(), "motion_normalized": self.motion_normalized.to_dict(),
+                "pose": self.pose.to_dict(), "parts": parts, "normalization": self.normalization.to_dict()}
+
+
+@dataclass
+class PointPrediction:
+    """Network output for one image and a normalized point representation of its object."""
+
+    angles: np.ndarray           # (3,) az, el, in-plane degrees
+    motion: MotionParams         # normalized frame, canonical sign
+    point_probabilities: np.ndarray  # (Q,) P(movable) per query point
+    type_probability: float      # P(predicted type)
+
+
+def load_checkpoint(path):
+    """A checkpoint or shipped-weights dict (config, baselines, float32 state dict)."""
+    import torch
+    path = Path(path)
+    if not path.is_file():
+        raise WeightsError(f"no CA2T-Net weights at {path}: train them with `ca2t train --data DIR "
+                           f"--out {path.name}` (see the README) and pass the file as the checkpoint"
+                           + (", or install the shipped weights at ca2t_core/weights/ca2t_net.pt"
+                              if path == DEFAULT_WEIGHTS else ""))
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user problem
+        raise WeightsError(f"{path}: not a readable CA2T-Net checkpoint ({exc}); re-export it with "
+                           "`ca2t train ... --export-fp16`") from exc
+    if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
+        raise WeightsError(f"{path}: not a CA2T-Net checkpoint (no model/config); use a file "
+                           "written by `ca2t train`")
+    return ck
+
+
+class Predictor:
+    """CA2T-Net loaded once from ``checkpoint`` (default: the shipped weights
+    ``ca2t_core/weights/ca2t_net.pt``). ``points_per_part`` (default config.part_points = 100)
+    and ``threshold`` (default config.movable_threshold = 0.5) as in the paper's inference."""
+
+    def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int = None,
+                 threshold: float = None):
+        import torch
+        from ..config import Config
+        from .network import CA2TNet
+        self.path = Path(checkpoint) if checkpoint else DEFAULT_WEIGHTS
+        ck = load_checkpoint(self.path)
+        self.config = Config.from_dict(ck["config"])
+        self.baselines = ck.get("baselines")
+        self.trained = ck.get("trained", {})
+        self.device = torch.device(device)
+        self.model = CA2TNet(self.config)
+        state = {k: (v.float() if v.is_floating_point() else v) for k, v in ck["model"].items()}
+        try:
+            self.model.load_state_dict(state)
+        except RuntimeError as exc:
+            raise WeightsError(f"{self.path}: weights do not match this version's CA2T-Net ({exc}); "
+                               "retrain or use matching weights") from exc
+        self.model.to(self.device).eval()
+        self.points_per_part = int(points_per_part or self.config.part_points)
+        self.threshold = float(self.config.movable_threshold if threshold is None else threshold)
+
+    # ---- the network on normalized points ----------------------------------------------------
+    def predict_points(self, image, shape_points, shape_labels, query_points, query_labels) -> PointPrediction:
+        """Run the network on one image and the normalized object.
+
+        ``image``: path or (H, W, 3) uint8; ``shape_points`` (N, 3) normalized rest state with
+        part ids ``shape_labels`` (N,); ``query_points`` (Q, 3) to classify, part ids
+        ``query_labels`` (Q,) in the same id space.
+        """
+        import torch
+        from ..dataset import load_image
+        from .network import decode, images_to_tensor
+        img = load_image(image, self.config.resolution)
+        sp = np.asarray(shape_points, dtype=np.float32).reshape(-1, 3)
+        sl = np.asarray(shape_labels, dtype=np.int64).reshape(-1)
+        qp = np.asarray(query_points, dtype=np.float32).reshape(-1, 3)
+        ql = np.asarray(query_labels, dtype=np.int64).reshape(-1)
+        n_parts = int(max(sl.max(), ql.max())) + 1
+        dev = self.device
+        with torch.no_grad():
+            z, parts = self.model.encode(images_to_tensor(img[None], dev),
+                                         torch.from_numpy(sp[None]).to(dev),
+                                         torch.from_numpy(sl[None]).to(dev),
+                                         torch.zeros(1, dtype=torch.long, device=dev), n_parts)
+            out = self.model.heads(z)
+            probs = []
+            for s in range(0, len(qp), SEG_CHUNK):
+                seg = self.model.segment(z, parts, torch.from_numpy(qp[None, s:s + SEG_CHUNK]).to(dev),
+                                         torch.from_numpy(ql[None, s:s + SEG_CHUNK]).to(dev))
+                probs.append(torch.softmax(seg.float(), dim=2)[0, :, 1].cpu().numpy())
+            out["seg"] = torch.zeros(1, 0, 2)
+            d = decode(out, self.config)
+            type_p = float(torch.softmax(out["type"], 1)[0, int(d["type"][0])])
+        motion = MotionParams(d["type_names"][0], d["axis"][0], d["origin"][0], d["magnitude"][0]).canonical()
+        return PointPrediction(d["angles"][0], motion, np.concatenate(probs) if probs else np.zeros(0), type_p)
+
+    def decide_parts(self, point_probabilities):
+        """Per-part decision from (P, K) point probabilities: mean probability (P,), movable
+        share (P,) and the moving mask (P,) with the highest-mean fallback."""
+        p = np.asarray(point_probabilities, dtype=np.float64)
+        mean = p.mean(1)
+        share = (p > 0.5).mean(1)
+        moving = share > self.threshold
+        if not moving.any():
+            moving[int(np.argmax(mean))] = True
+        return mean, share, moving
+
+    def pose_of(self, angles) -> CameraPose:
+        fov = float(np.mean(self.config.fov_range))
+        return CameraPose(float(angles[0]), float(angles[1]), float(angles[2]), fov,
+                          fit_distance(UNIT_BOX_RADIUS, fov))
+
+    # ---- the mesh path -----------------------------------------------------------------------
+    def predict(self, image, vertices, faces, face_parts=None, seed: int = 0) -> Prediction:
+        """Predict the articulation of a rest-state mesh from one image.
+
+        ``image``: path or (H, W, 3) uint8 RGB. ``vertices`` (V, 3) in the caller's frame (+Z up,
+        front towards -Y; any unit and offset), ``faces`` (F, 3) int. ``face_parts`` (F,) int
+        candidate part id per face, or None for ``pseudo_parts`` (connected components). Ids are
+        renumbered 0..P-1 in sorted order in the result. ``seed`` fixes the point sampling.
+        """
+        from ..pseudo_parts import pseudo_parts
+        from ..sampling import sample_labeled, sample_per_part
+        v, f = _check_mesh(vertices, faces)
+        if face_parts is None:
+            parts = pseudo_parts(v, f)
+        else:
+            fp = np.asarray(face_parts).reshape(-1)
+            if len(fp) != len(f) or not np.issubdtype(fp.dtype, np.integer):
+                raise InputError(f"face_parts must be (F,) integers, one per face ({len(f)} faces), "
+                                 f"got {fp.dtype} of length {len(fp)}")
+            parts = np.unique(fp, return_inverse=True)[1].reshape(-1).astype(np.int64)
+        norm = Normalization.from_points(v[np.unique(f)])
+        nv = norm.apply(v)
+        rng = np.random.default_rng(seed)
+        shape, shape_labels = sample_labeled(nv, f, parts, self.config.shape_points, rng)
+        n_parts = int(parts.max()) + 1
+        if n_parts == 1:
+            # One candidate: classify each face by its centroid and split the mesh there.
+            query = nv[f].mean(1)
+            pp = self.predict_points(image, shape, shape_labels, query, np.zeros(len(f), np.int64))
+            movable = pp.point_probabilities > 0.5
+            face_parts_out = movable.astype(np.int64) if movable.any() else np.zeros(len(f), np.int64)
+            groups = [pp.point_probabilities[face_parts_out == j] for j in range(int(face_parts_out.max()) + 1)]
+            mean = np.array([g.mean() if len(g) else 0.0 for g in groups])
+            share = np.array([(g > 0.5).mean() if len(g) else 0.0 for g in groups])
+            moving = np.array([False, True]) if movable.any() else np.array([True])
+            point_probs = pp.point_probabilities
+        else:
+            k = self.points_per_part
+            query = sample_per_part(nv, f, parts, k, rng)                   # (P, K, 3)
+            labels = np.repeat(np.arange(n_parts), k)
+            pp = self.predict_points(image, shape, shape_labels, query.reshape(-1, 3), labels)
+            point_probs = pp.point_probabilities.reshape(n_parts, k)
+            mean, share, moving = self.decide_parts(point_probs)
+            face_parts_out = parts
+        motion = norm.motion_from_normalized(pp.motion).canonical()
+        return Prediction(pose=self.pose_of(pp.angles), motion=motion, motion_normalized=pp.motion,
+                          normalization=norm, part_probabilities=mean, part_movable_share=share,
+                          moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs)
+
+
+def _check_mesh(vertices, faces):
+    try:
+        v = np.asarray(vertices, dtype=np.float64)
+        f = np.asarray(faces)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"vertices must be (V, 3) numbers and faces (F, 3) integers ({exc})") from exc
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) < 3:
+        raise InputError(f"vertices must be (V, 3) with V >= 3, got shape {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise InputError("the mesh has non-finite vertex coordinates (NaN or inf); clean it up first")
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0:
+        raise InputError(f"faces must be (F, 3) triangle indices with F >= 1, got shape {f.shape}; "
+                         "triangulate the mesh first")
+    if not np.issubdtype(f.dtype, np.integer):
+        raise InputError(f"faces must be integer vertex indices, got {f.dtype}")
+    f = f.astype(np.int64)
+    if f.min() < 0 or f.max() >= len(v):
+        raise InputError(f"faces index vertices up to {f.max()} but there are only {len(v)} vertices")
+    ext = np.ptp(v[np.unique(f)], axis=0).max()
+    if not ext > 0:
+        raise InputError("the mesh has zero size (all vertices at one point)")
+    return v, f

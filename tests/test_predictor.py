@@ -1,0 +1,151 @@
+"""The Predictor: mesh + image in, pose / moving part / motion in the caller's frame out."""
+import json
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from ca2t_core.cli import main
+from ca2t_core.errors import InputError, WeightsError
+from ca2t_core.model.predictor import Predictor
+from ca2t_core.model.train import export_weights
+from synthetic_data import make_dataset
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def weights(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pred")
+    data = make_dataset(d / "data", n_objects=4, views=4, resolution=32)
+    out = d / "ca2t.pt"
+    assert main(["train", "--data", str(data), "--out", str(out), "--preset", "tiny", "--epochs", "2",
+                 "--no-progress", "--cache-dir", str(d / "cache")]) == 0
+    export_weights(out, d / "w.pt")
+    return d / "w.pt"
+
+
+def box(lo, hi):
+    """(8, 3) vertices and (12, 3) faces of an axis-aligned box."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, f
+
+
+def cabinet():
+    parts = [box([-0.5, -0.3, -0.5], [0.5, 0.3, 0.5]), box([-0.45, -0.34, 0.0], [0.0, -0.3, 0.45]),
+             box([0.05, -0.34, -0.45], [0.45, -0.3, -0.05])]
+    v, f, off = [], [], 0
+    for pv, pf in parts:
+        v.append(pv)
+        f.append(pf + off)
+        off += len(pv)
+    return np.concatenate(v), np.concatenate(f)
+
+
+@pytest.fixture(scope="module")
+def image():
+    return np.random.default_rng(0).integers(0, 255, (90, 120, 3), dtype=np.uint8)
+
+
+def test_missing_weights_say_what_to_do(tmp_path):
+    with pytest.raises(WeightsError, match="ca2t train"):
+        Predictor(tmp_path / "none.pt")
+
+
+def test_predict_parts_pose_and_transfer_json(weights, image):
+    p = Predictor(weights)
+    v, f = cabinet()
+    pred = p.predict(image, v, f)
+    assert pred.face_parts.shape == (len(f),) and set(pred.face_parts.tolist()) == {0, 1, 2}
+    assert pred.part_probabilities.shape == pred.part_movable_share.shape == pred.moving_parts.shape == (3,)
+    assert pred.moving_parts.any()
+    assert np.all((pred.part_probabilities >= 0) & (pred.part_probabilities <= 1))
+    passed = pred.part_movable_share > p.threshold
+    if passed.any():
+        assert np.array_equal(pred.moving_parts, passed)
+    assert pred.motion.magnitude >= 0
+    assert -90 <= pred.pose.elevation <= 90
+    d = json.loads(json.dumps(pred.to_dict()))
+    assert set(d) >= {"motion", "motion_normalized", "pose", "parts"}
+    faces = sorted(i for part in d["parts"] for i in part["faces"])
+    assert faces == list(range(len(f)))                     # every face in exactly one part
+    assert [part["moving"] for part in d["parts"]] == pred.moving_parts.tolist()
+    assert set(d["motion"]) == {"type", "axis", "origin", "magnitude"}
+
+
+def test_motion_comes_back_in_the_callers_frame(weights, image):
+    p = Predictor(weights)
+    v, f = cabinet()
+    a = p.predict(image, v, f, seed=3)
+    scale, offset = 2.5, np.array([1.0, -4.0, 7.0])
+    b = p.predict(image, v * scale + offset, f, seed=3)
+    # the network sees the same normalized object either way
+    assert np.allclose(a.motion_normalized.axis, b.motion_normalized.axis, atol=1e-4)
+    assert np.allclose(a.motion_normalized.origin, b.motion_normalized.origin, atol=1e-4)
+    assert np.array_equal(a.moving_parts, b.moving_parts)
+    # and the caller's motion follows the caller's frame
+    # (the origin may be any point of the axis line: canonical() picks the one nearest the
+    # frame's origin, which differs between the two frames)
+    expected = a.motion.origin * scale + offset
+    off_line = np.cross(b.motion.origin - expected, b.motion.axis)
+    assert np.linalg.norm(off_line) < 1e-3
+    assert np.allclose(b.motion.axis, a.motion.axis, atol=1e-6)
+    unit = scale if a.motion.type == "prismatic" else 1.0
+    assert b.motion.magnitude == pytest.approx(a.motion.magnitude * unit, rel=1e-3)
+    moved = b.normalization.invert(b.normalization.apply(v * scale + offset))
+    assert np.allclose(moved, v * scale + offset)
+
+
+def test_no_part_passing_falls_back_to_the_most_probable(weights, image):
+    p = Predictor(weights, threshold=1.0)       # "more than 100%" never passes
+    v, f = cabinet()
+    pred = p.predict(image, v, f)
+    assert pred.moving_parts.sum() == 1
+    assert pred.moving_parts[np.argmax(pred.part_probabilities)]
+
+
+def test_single_piece_mesh_is_split_per_face(weights, image):
+    p = Predictor(weights)
+    v, f = box([-0.5, -0.3, -0.5], [0.5, 0.3, 0.5])
+    pred = p.predict(image, v, f)
+    assert pred.face_parts.shape == (len(f),)
+    movable = pred.point_probabilities > 0.5
+    if movable.any():
+        assert np.array_equal(pred.face_parts, movable.astype(int))
+        assert pred.moving_parts.tolist() == [False, True]
+    else:
+        assert pred.moving_parts.tolist() == [True] and not pred.face_parts.any()
+
+
+def test_given_face_parts_and_image_path(weights, image, tmp_path):
+    p = Predictor(weights)
+    v, f = cabinet()
+    labels = np.repeat([10, 20, 30], 12)            # any integer ids, renumbered 0..P-1
+    a = p.predict(image, v, f, face_parts=labels)
+    assert np.array_equal(a.face_parts, np.repeat([0, 1, 2], 12))
+    path = tmp_path / "photo.png"
+    Image.fromarray(image).save(path)
+    b = p.predict(str(path), v, f, face_parts=labels)
+    assert np.allclose(a.part_probabilities, b.part_probabilities)
+
+
+def test_bad_input_raises_input_errors(weights, image, tmp_path):
+    p = Predictor(weights)
+    v, f = cabinet()
+    with pytest.raises(InputError, match="faces"):
+        p.predict(image, v, f + 100)
+    with pytest.raises(InputError, match="faces"):
+        p.predict(image, v, np.zeros((0, 3), int))
+    with pytest.raises(InputError, match="image"):
+        p.predict(np.zeros((10, 10)), v, f)
+    with pytest.raises(InputError, match="face_parts"):
+        p.predict(image, v, f, face_parts=np.zeros(3, int))
+    (tmp_path / "bad.png").write_text("not an image")
+    with pytest.raises(InputError, match="image"):
+        p.predict(str(tmp_path / "bad.png"), v, f)
+    with pytest.raises(InputError, match="non-finite"):
+        p.predict(image, np.full_like(v, np.nan), f)

@@ -1,0 +1,105 @@
+"""`ca2t train`: end to end on a tiny synthetic dataset, exact resume, two-process DDP, export."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from ca2t_core.cli import main
+from ca2t_core.config import Config, preset
+from ca2t_core.model.train import export_weights, lr_at
+from synthetic_data import make_dataset
+
+torch.set_num_threads(1)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    return make_dataset(tmp_path_factory.mktemp("train_ds"), n_objects=6, views=6, resolution=40)
+
+
+def train(data_dir, out, *extra):
+    return main(["train", "--data", str(data_dir), "--out", str(out), "--preset", "tiny",
+                 "--no-progress", "--cache-dir", str(Path(out).parent / "cache"), *extra])
+
+
+def records(log):
+    return [json.loads(l) for l in Path(log).read_text().splitlines()]
+
+
+def test_train_writes_checkpoint_log_and_curve(data_dir, tmp_path):
+    out = tmp_path / "run" / "ca2t.pt"
+    assert train(data_dir, out, "--epochs", "3") == 0
+    ck = torch.load(out, weights_only=True)
+    cfg = Config.from_dict(ck["config"])
+    assert cfg.preset == "tiny" and cfg.resolution == preset("tiny").resolution
+    assert ck["state"]["epoch"] == 3 and ck["state"]["step"] > 0
+    assert ck["baselines"]["freqmot"]["type"] in ("revolute", "prismatic")
+    assert len(ck["baselines"]["randmot"]["angles"]) == ck["baselines"]["train_samples"]
+    log = records(out.with_name("ca2t.log.jsonl"))
+    assert log[0]["event"] == "config" and log[0]["config"]["preset"] == "tiny"
+    epochs = [r for r in log if r["event"] == "epoch"]
+    assert [r["epoch"] for r in epochs] == [0, 1, 2]
+    assert all(0 <= r["val"]["pose_acc30"] <= 1 and "seg" in r["train_loss"] for r in epochs)
+    steps = [r for r in log if r["event"] == "step"]
+    assert steps and all(r["samples_per_s"] > 0 and "loader_s" in r for r in steps)
+    # the last 1/6 of training runs at the final learning rate
+    assert steps[0]["lr"] == cfg.lr and steps[-1]["lr"] == cfg.lr_final
+    png = Image.open(out.with_name("ca2t.loss.png"))
+    assert png.size[0] > 100
+    assert len(np.unique(np.asarray(png).reshape(-1, 3), axis=0)) > 3   # curves drawn, not blank
+    # shippable weights: fp16, loadable, small
+    size = export_weights(out, tmp_path / "w.pt")
+    w = torch.load(tmp_path / "w.pt", weights_only=True)
+    assert size < 30e6
+    assert all(v.dtype == torch.float16 for v in w["model"].values() if v.is_floating_point())
+    assert w["config"] == ck["config"] and w["baselines"] == ck["baselines"]
+
+
+def test_resume_continues_exactly(data_dir, tmp_path):
+    straight = tmp_path / "a" / "ca2t.pt"
+    assert train(data_dir, straight, "--epochs", "4", "--max-steps", "10") == 0
+    split = tmp_path / "b" / "ca2t.pt"
+    assert train(data_dir, split, "--epochs", "4", "--max-steps", "4") == 0   # stops mid-epoch
+    assert torch.load(split, weights_only=True)["state"]["batch"] > 0
+    assert train(data_dir, split, "--epochs", "4", "--max-steps", "10", "--resume") == 0
+    a = torch.load(straight, weights_only=True)
+    b = torch.load(split, weights_only=True)
+    assert a["state"]["step"] == b["state"]["step"] == 10
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    assert records(split.with_name("ca2t.log.jsonl"))[0]["event"] == "config"
+    assert any(r["event"] == "resume" for r in records(split.with_name("ca2t.log.jsonl")))
+
+
+def test_time_budget_schedule():
+    cfg = preset("paper")                       # 50 + 10 epochs: the last 1/6 at 1e-4
+    assert lr_at(0.0, cfg) == 1e-3 and lr_at(0.83, cfg) == 1e-3
+    assert lr_at(0.84, cfg) == 1e-4 and lr_at(1.0, cfg) == 1e-4
+
+
+def test_bad_override_is_a_user_error(data_dir, tmp_path, capsys):
+    assert train(data_dir, tmp_path / "x.pt", "--set", "no_such_field=1") != 0
+    assert "Config fields" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_two_process_ddp_on_cpu(data_dir, tmp_path):
+    out = tmp_path / "ddp" / "ca2t.pt"
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+           "-m", "ca2t_core", "train", "--data", str(data_dir), "--out", str(out), "--preset", "tiny",
+           "--max-steps", "3", "--no-progress", "--cache-dir", str(tmp_path / "cache")]
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    ck = torch.load(out, weights_only=True)
+    assert ck["state"]["step"] == 3 and ck["trained"]["world_size"] == 2
+    log = records(out.with_name("ca2t.log.jsonl"))
+    assert log[0]["world_size"] == 2
+    assert not any(k.startswith("module.") for k in ck["model"])
