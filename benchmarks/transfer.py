@@ -1,0 +1,132 @@
+"""Time from the Transfer Articulation operator call to the keyframed result, warm model.
+
+    .venv/bin/python benchmarks/transfer.py [--faces 10000 100000 1000000] [--checkpoint PT] [--repeat 3]
+
+Meshes: a body and two loose fronts (door, drawer) made of fine triangle grids, scaled to the
+requested face count. The model is loaded once before timing (the add-on keeps it loaded); each
+timed call re-runs the operator on the same object, so it includes undoing the earlier result,
+baking the evaluated mesh, the network, the split, the pivot and the keys. "predict" is the
+Predictor alone on the same arrays (point sampling + network), "blender" the rest.
+
+Without shipped weights (``ca2t_core/weights/ca2t_net.pt``) and without ``--checkpoint`` an
+untrained network of the ``cpu`` preset's size is used: the same work, arbitrary output.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def grid(lo, hi, n: int, axis: int):
+    """A flat grid of 2 * n * n triangles spanning the box lo..hi, flat along ``axis``."""
+    u = np.linspace(0.0, 1.0, n + 1)
+    uu, vv = np.meshgrid(u, u, indexing="ij")
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    free = [a for a in range(3) if a != axis]
+    v = np.zeros((len(u) ** 2, 3))
+    v[:, free[0]] = lo[free[0]] + uu.ravel() * (hi[free[0]] - lo[free[0]])
+    v[:, free[1]] = lo[free[1]] + vv.ravel() * (hi[free[1]] - lo[free[1]])
+    v[:, axis] = lo[axis]
+    idx = np.arange(len(u) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    f = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    return v, f
+
+
+def test_mesh(faces: int):
+    """(vertices, faces) of about ``faces`` triangles: body 80%, door 12%, drawer 8%."""
+    parts = [((-0.5, 0.3, 0.0), (0.5, 0.3, 1.2), 1, 0.8),      # back panel (the body)
+             ((-0.5, -0.33, 0.4), (0.0, -0.33, 1.2), 1, 0.12),  # door
+             ((0.05, -0.33, 0.05), (0.5, -0.33, 0.35), 1, 0.08)]  # drawer front
+    vs, fs, off = [], [], 0
+    for lo, hi, axis, share in parts:
+        n = max(2, int(round(np.sqrt(faces * share / 2))))
+        v, f = grid(lo, hi, n, axis)
+        vs.append(v)
+        fs.append(f + off)
+        off += len(v)
+    return np.concatenate(vs), np.concatenate(fs)
+
+
+def untrained_checkpoint(path: Path) -> Path:
+    import torch
+
+    from ca2t_core.config import preset
+    from ca2t_core.model.network import CA2TNet
+    torch.manual_seed(0)
+    config = preset("cpu")
+    torch.save({"model": CA2TNet(config).state_dict(), "config": config.to_dict(), "baselines": None}, path)
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--faces", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
+    p.add_argument("--checkpoint", help="weights to time (default: shipped, else untrained 'cpu' preset)")
+    p.add_argument("--repeat", type=int, default=3)
+    args = p.parse_args(argv)
+
+    import bpy
+    import addon_utils  # (only importable once bpy is)
+
+    from ca2t_core.model.predictor import DEFAULT_WEIGHTS, Predictor
+    tmp = Path(tempfile.mkdtemp(prefix="ca2t_bench_"))
+    checkpoint = args.checkpoint or (DEFAULT_WEIGHTS if DEFAULT_WEIGHTS.is_file() else
+                                     untrained_checkpoint(tmp / "untrained_cpu.pt"))
+    photo = tmp / "photo.png"
+    from PIL import Image
+    Image.fromarray((np.random.default_rng(0).uniform(0, 255, (256, 256, 3))).astype(np.uint8)).save(photo)
+    predictor = Predictor(checkpoint)
+    import torch
+    print(f"weights: {checkpoint} (preset {predictor.config.preset}); torch {torch.__version__}, "
+          f"{torch.get_num_threads()} threads; Blender {bpy.app.version_string}")
+    print(f"{'faces':>9} {'total ms':>9} {'predict ms':>11} {'blender ms':>11} {'part faces':>11}")
+    for n in args.faces:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        if str(ROOT) not in sys.path:
+            sys.path.insert(0, str(ROOT))
+        addon_utils.enable("blender_addon", default_set=True, handle_error=None)
+        from blender_addon import apply, operators
+        operators.set_predictor(bpy.context, predictor)
+        v, f = test_mesh(n)
+        me = bpy.data.meshes.new("bench")
+        me.vertices.add(len(v))
+        me.vertices.foreach_set("co", v.astype(np.float32).ravel())
+        me.loops.add(f.size)
+        me.loops.foreach_set("vertex_index", f.astype(np.int32).ravel())
+        me.polygons.add(len(f))
+        me.polygons.foreach_set("loop_start", np.arange(0, f.size, 3, dtype=np.int32))
+        me.update(calc_edges=True)
+        obj = bpy.data.objects.new("bench", me)
+        bpy.context.scene.collection.objects.link(obj)
+        bpy.context.view_layer.objects.active = obj
+        obj.select_set(True)
+        bpy.context.scene.ca2t.image_path = str(photo)
+        image = apply.load_image_array(str(photo))
+        bpy.ops.object.ca2t_transfer()  # warm-up on this mesh
+        totals, predicts = [], []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+            totals.append(time.perf_counter() - t0)
+            # The network part alone, on the same arrays (the object sits at the origin).
+            t0 = time.perf_counter()
+            predictor.predict(image, v, f, seed=0)
+            predicts.append(time.perf_counter() - t0)
+        total, pred = statistics.median(totals) * 1e3, statistics.median(predicts) * 1e3
+        print(f"{len(f):>9} {total:>9.0f} {pred:>11.0f} {max(total - pred, 0):>11.0f} "
+              f"{len(obj.ca2t.part.data.polygons):>11}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,50 @@
+"""CA2T Articulation: one photo of an object with a part moved makes its rest-state mesh move.
+
+The Blender extension (4.2+). The 3D viewport's sidebar gets an "Articulation" tab: pick the mesh
+at rest and the photo, Transfer Articulation splits the moving part off, puts its pivot on the
+predicted hinge and keyframes the motion; the prediction stays editable and exports as animated
+glTF or URDF.
+
+Modules: ``properties`` (what is stored in the .blend), ``apply`` (the bpy side of applying a
+prediction), ``operators``, ``panels``, ``preferences``, ``export``. The library ``ca2t_core``
+(no bpy) is vendored inside the built extension under ``vendor/``; in a source checkout it is the
+repository's own package.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+_VENDOR = os.path.join(os.path.dirname(__file__), "vendor")
+if os.path.isdir(_VENDOR) and _VENDOR not in sys.path:
+    # ca2t_core imports itself by absolute name, so it must be a top-level package.
+    sys.path.insert(0, _VENDOR)
+
+import bpy  # noqa: E402
+
+from . import operators, panels, preferences, properties  # noqa: E402
+
+_classes = (*properties.classes, *preferences.classes, *operators.classes, *panels.classes)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)
+
+
+def _menu_export(self, context):
+    self.layout.operator("export_scene.ca2t_gltf", text="CA2T Articulated (.glb)")
+    self.layout.operator("export_scene.ca2t_urdf", text="CA2T Articulated (URDF)")
+
+
+def register():
+    _register_classes()
+    properties.register_properties()
+    bpy.types.TOPBAR_MT_file_export.append(_menu_export)
+    try:
+        preferences.add_dependency_paths(preferences.get().site_packages)
+    except (AttributeError, KeyError):
+        preferences.add_dependency_paths()
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
+    properties.unregister_properties()
+    _unregister_classes()
+    operators._PREDICTORS.clear()

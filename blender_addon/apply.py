@@ -1,0 +1,591 @@
+"""The bpy side of applying a prediction: read the mesh, split the part, pivot, keyframe, revert.
+
+Everything that is not moving data in and out of Blender is in ``ca2t_core.articulation_plan``.
+The operators (``operators.py``) call these functions; so do the tests, through the operators.
+
+Frames: the mesh is read with modifiers applied (evaluated depsgraph) and put into world space
+before prediction, so the prediction's motion is in world coordinates and world units. The part
+object keeps its mesh relative to the pivot with no rotation or scale; it is parented to the body
+with the world frame at transfer time as its parent space (``matrix_parent_inverse`` = the body's
+inverse world matrix), so its keyed ``location`` / ``rotation_axis_angle`` are that world frame's
+values and the part ends where it was in the world.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+from dataclasses import dataclass
+from typing import Optional
+
+import bmesh
+import bpy
+import numpy as np
+from mathutils import Matrix
+
+from ca2t_core import articulation_plan as plan
+from ca2t_core.errors import InputError
+from ca2t_core.motion import MotionParams
+
+CANDIDATE_ATTRIBUTE = "ca2t_candidate"  # FACE int attribute: candidate part of joined objects
+
+_suspend = 0
+
+
+def updates_suspended() -> bool:
+    return _suspend > 0
+
+
+@contextlib.contextmanager
+def suspended_updates():
+    """Property writes inside do not re-key (we set many at once and re-key once)."""
+    global _suspend
+    _suspend += 1
+    try:
+        yield
+    finally:
+        _suspend -= 1
+
+
+def _np(matrix) -> np.ndarray:
+    return np.array(matrix, dtype=np.float64)
+
+
+def _matrix(a) -> Matrix:
+    return Matrix([list(map(float, row)) for row in np.asarray(a).reshape(4, 4)])
+
+
+# ---- fast array access -------------------------------------------------------------------------
+# The generic attributes (``position``, ``.corner_vert``, ``.corner_edge``, ``.edge_verts``) copy
+# as one block; the older per-element properties (``vertices.co``, ``loops.vertex_index``) go
+# through RNA per item and are ~100x slower on a 1M-face mesh.
+
+
+def _get(collection, key, n, k, dtype):
+    a = np.empty(n * k, dtype)
+    collection.foreach_get(key, a)
+    return a.reshape(n, k) if k > 1 else a
+
+
+def _topology(mesh):
+    """(positions (V, 3) float32, corner_vert (L,) int32, corner_edge (L,) int32,
+    edge_verts (E, 2) int32, loop_start (P,) int32, loop_total (P,) int32)."""
+    a = mesh.attributes
+    co = _get(a["position"].data, "vector", len(mesh.vertices), 3, np.float32)
+    corner_vert = _get(a[".corner_vert"].data, "value", len(mesh.loops), 1, np.int32)
+    corner_edge = _get(a[".corner_edge"].data, "value", len(mesh.loops), 1, np.int32)
+    edge_verts = _get(a[".edge_verts"].data, "value", len(mesh.edges), 2, np.int32)
+    loop_start = _get(mesh.polygons, "loop_start", len(mesh.polygons), 1, np.int32)
+    loop_total = np.diff(np.append(loop_start, len(mesh.loops))).astype(np.int32)
+    return co, corner_vert, corner_edge, edge_verts, loop_start, loop_total
+
+
+def _triangles(mesh, corner_vert, loop_total):
+    """(triangles (T, 3) int64 vertex indices, tri_polygon (T,) int64)."""
+    if len(loop_total) and np.all(loop_total == 3):  # already triangles: no triangulation needed
+        return corner_vert.reshape(-1, 3).astype(np.int64), np.arange(len(loop_total), dtype=np.int64)
+    lt = mesh.loop_triangles
+    loops = _get(lt, "loops", len(lt), 3, np.int32)
+    tri_polygon = _get(mesh.loop_triangle_polygons, "value", len(lt), 1, np.int32)
+    return corner_vert[loops].astype(np.int64), tri_polygon.astype(np.int64)
+
+
+# ---- reading the mesh ------------------------------------------------------------------------
+
+
+@dataclass
+class SourceMesh:
+    """The evaluated mesh of an object, baked, and the arrays the predictor reads.
+
+    ``mesh``: a new Mesh datablock in object space with modifiers applied (becomes the body's mesh
+    after the split); ``world``: (4, 4) the object's matrix_world; ``vertices``: (V, 3) float64
+    world space; ``triangles``: (T, 3) int64; ``tri_polygon``: (T,) int64 polygon of each
+    triangle; ``tri_area``: (T,) float64 world area; ``candidates``: (T,) int64 candidate part per
+    triangle when the object was joined from several (else None: loose parts decide).
+    """
+
+    mesh: bpy.types.Mesh
+    world: np.ndarray
+    vertices: np.ndarray
+    triangles: np.ndarray
+    tri_polygon: np.ndarray
+    tri_area: np.ndarray
+    candidates: Optional[np.ndarray]
+    n_polygons: int
+
+
+def read_source(obj: bpy.types.Object, depsgraph) -> SourceMesh:
+    """Bake ``obj``'s evaluated mesh (modifiers, shape keys) and read it as arrays."""
+    if obj is None or obj.type != "MESH":
+        raise InputError("select a mesh object (the object at rest) and make it active")
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+    mesh.name = obj.data.name + ".ca2t_baked"
+    if len(mesh.polygons) == 0:
+        bpy.data.meshes.remove(mesh)
+        raise InputError(f"'{obj.name}' has no faces; transfer needs a surface mesh "
+                         "(add faces or pick another object)")
+    world = _np(obj.matrix_world)
+    co, corner_vert, _, _, _, loop_total = _topology(mesh)
+    vertices = plan.transform_points(world, co.astype(np.float64))
+    triangles, tri_polygon = _triangles(mesh, corner_vert, loop_total)
+    candidates = None
+    attr = mesh.attributes.get(CANDIDATE_ATTRIBUTE)
+    if attr is not None and attr.domain == "FACE":
+        per_polygon = np.empty(len(mesh.polygons), np.int32)
+        attr.data.foreach_get("value", per_polygon)
+        candidates = per_polygon[tri_polygon].astype(np.int64)
+        # Make ids contiguous 0..P-1 (objects may have been dropped).
+        _, candidates = np.unique(candidates, return_inverse=True)
+        mesh.attributes.remove(attr)
+    return SourceMesh(mesh, world, vertices, triangles, tri_polygon,
+                      plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons))
+
+
+def join_candidates(context, objects, active) -> bpy.types.Object:
+    """Join several selected mesh objects into ``active``, each one candidate part.
+
+    Each object's faces are tagged with its index in a FACE attribute before the join, so the
+    candidates survive it. Returns the joined object (``active``).
+    """
+    for i, obj in enumerate(objects):
+        if obj.data.users > 1:  # linked duplicates would all be tagged the same
+            obj.data = obj.data.copy()
+        attr = obj.data.attributes.get(CANDIDATE_ATTRIBUTE) or \
+            obj.data.attributes.new(CANDIDATE_ATTRIBUTE, "INT", "FACE")
+        attr.data.foreach_set("value", np.full(len(obj.data.polygons), i, np.int32))
+    with context.temp_override(active_object=active, selected_editable_objects=list(objects),
+                               selected_objects=list(objects)):
+        bpy.ops.object.join()
+    return active
+
+
+def load_image_array(path: str) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of an image file, read by Blender (no Pillow needed in Blender)."""
+    path = bpy.path.abspath(path or "")
+    if not path:
+        raise InputError("no reference image: pick the photo of the object with its part moved")
+    unreadable = InputError(f"cannot read the reference image '{path}': choose an existing PNG "
+                            "or JPEG photo of the object with its part moved")
+    try:
+        image = bpy.data.images.load(path, check_existing=True)
+    except RuntimeError:
+        raise unreadable from None
+    w, h = image.size  # a file Blender cannot decode loads lazily and has size 0
+    if w == 0 or h == 0 or image.channels == 0:
+        bpy.data.images.remove(image)
+        raise unreadable
+    px = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(px)
+    rgba = px.reshape(h, w, 4)[::-1]  # Blender stores rows bottom-up; 8-bit files as stored
+    return np.clip(np.round(rgba[..., :3] * 255.0), 0, 255).astype(np.uint8)
+
+
+# ---- splitting -------------------------------------------------------------------------------
+
+
+def _mesh_subset(mesh: bpy.types.Mesh, keep: np.ndarray, name: str, exact: bool = False) -> bpy.types.Mesh:
+    """A new mesh holding only the polygons of ``mesh`` where ``keep`` (P,) is True, in order.
+
+    Materials, UV maps, colours and every other generic attribute come along. The array path
+    handles a plain mesh in a fraction of bmesh's time (1M faces: ~0.3 s instead of ~1 s per
+    side); custom normals and vertex-group weights are not generic attributes, so ``exact`` (or
+    custom normals) takes bmesh, which keeps all of it.
+    """
+    if exact or mesh.has_custom_normals:
+        return _mesh_subset_bmesh(mesh, keep, name)
+    return _mesh_subset_arrays(mesh, keep, name)
+
+
+def _mesh_subset_bmesh(mesh, keep, name):
+    out = mesh.copy()
+    out.name = name
+    bm = bmesh.new()
+    bm.from_mesh(out)
+    bm.faces.ensure_lookup_table()
+    faces = bm.faces
+    drop = [faces[i] for i in np.flatnonzero(~keep)]
+    if drop:
+        bmesh.ops.delete(bm, geom=drop, context="FACES")
+    bm.to_mesh(out)
+    bm.free()
+    return out
+
+
+# foreach_get key, components per element and dtype of each generic attribute type.
+_ATTRIBUTE_LAYOUT = {
+    "FLOAT": ("value", 1, np.float32), "INT": ("value", 1, np.int32),
+    "BOOLEAN": ("value", 1, bool), "INT8": ("value", 1, np.int8),
+    "FLOAT_VECTOR": ("vector", 3, np.float32), "FLOAT2": ("vector", 2, np.float32),
+    "INT32_2D": ("value", 2, np.int32), "FLOAT_COLOR": ("color", 4, np.float32),
+    "BYTE_COLOR": ("color", 4, np.float32), "QUATERNION": ("value", 4, np.float32),
+}
+
+
+def _mesh_subset_arrays(mesh, keep, name):
+    co, corner_vert, corner_edge, edge_verts, _, loop_total = _topology(mesh)
+    keep = np.asarray(keep, bool)
+    loops = np.flatnonzero(np.repeat(keep, loop_total))
+    verts, vert_new = np.unique(corner_vert[loops], return_inverse=True)
+    edges, edge_new = np.unique(corner_edge[loops], return_inverse=True)
+    vmap = np.full(len(co), -1, np.int64)
+    vmap[verts] = np.arange(len(verts))
+    polys = np.flatnonzero(keep)
+    totals = loop_total[polys]
+
+    out = bpy.data.meshes.new(name)
+    out.vertices.add(len(verts))
+    out.edges.add(len(edges))
+    out.loops.add(len(loops))
+    out.polygons.add(len(polys))
+    a = out.attributes
+    a["position"].data.foreach_set("vector", co[verts].ravel())
+    a[".edge_verts"].data.foreach_set("value", vmap[edge_verts[edges]].astype(np.int32).ravel())
+    a[".corner_vert"].data.foreach_set("value", vert_new.astype(np.int32))
+    a[".corner_edge"].data.foreach_set("value", edge_new.astype(np.int32))
+    out.polygons.foreach_set("loop_start", (np.cumsum(totals) - totals).astype(np.int32))
+    index = {"POINT": verts, "EDGE": edges, "FACE": polys, "CORNER": loops}
+    for attr in mesh.attributes:
+        layout = _ATTRIBUTE_LAYOUT.get(attr.data_type)
+        if attr.name.startswith(".") or attr.name == "position" or layout is None \
+                or attr.domain not in index:
+            continue  # internal topology layers and positions are written above
+        key, k, dtype = layout
+        values = _get(attr.data, key, len(attr.data), k, dtype)[index[attr.domain]]
+        target = out.attributes.get(attr.name) or out.attributes.new(attr.name, attr.data_type, attr.domain)
+        target.data.foreach_set(key, values.ravel())
+    for mat in mesh.materials:
+        out.materials.append(mat)
+    for src, dst in ((mesh.uv_layers, out.uv_layers),):
+        if src.active is not None and src.active.name in dst:
+            dst.active = dst[src.active.name]
+    if mesh.color_attributes.active_color_name in out.color_attributes:
+        out.color_attributes.active_color_name = mesh.color_attributes.active_color_name
+    out.update()
+    return out
+
+
+def _link_like(obj: bpy.types.Object, like: bpy.types.Object) -> None:
+    for coll in like.users_collection:
+        coll.objects.link(obj)
+    if not like.users_collection:
+        bpy.context.scene.collection.objects.link(obj)
+
+
+def _parent_keep_world(child, parent, parent_space_world: np.ndarray) -> None:
+    """Parent ``child`` so that its basis is expressed in the frame ``parent_space_world``."""
+    child.parent = parent
+    child.matrix_parent_inverse = _matrix(np.linalg.inv(parent_space_world))
+
+
+def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, prediction,
+                     image_path: str = "") -> bpy.types.Object:
+    """Split the predicted part off ``body``, pivot it, keyframe it, store the result on ``body``.
+
+    ``source`` is ``read_source(body)``; ``prediction`` a ``ca2t_core.model.predictor.Prediction``
+    made on ``source.vertices`` / ``source.triangles`` (world space). Returns the part object.
+    """
+    tri_parts = np.asarray(prediction.face_parts, dtype=np.int64)
+    if len(tri_parts) != len(source.triangles):
+        raise InputError("the prediction does not match the mesh (face count changed); run "
+                         "Transfer again")
+    moving_parts = plan.select_moving_parts(prediction.moving_parts, prediction.part_probabilities)
+    tri_moving = plan.moving_triangles(tri_parts, moving_parts)
+    selected = plan.polygon_selection(source.tri_polygon, tri_moving, source.tri_area, source.n_polygons)
+    if selected.all() or not selected.any():
+        raise InputError("the predicted part covers the whole mesh or nothing of it; check that "
+                         "the object is the one in the photo, or split it into loose parts")
+    motion = prediction.motion.canonical()
+
+    part_vertices = source.vertices[source.triangles[selected[source.tri_polygon]].reshape(-1)]
+    pivot = plan.pivot_point(motion, part_vertices)
+    poly_parts = plan.polygon_parts(source.tri_polygon, tri_parts, source.tri_area, source.n_polygons)
+    counts = np.bincount(poly_parts, minlength=len(moving_parts))
+    shares = getattr(prediction, "part_movable_share", prediction.part_probabilities)
+    prediction_json = json.dumps(prediction_dict(prediction, poly_parts, moving_parts))
+
+    original = body.data
+    exact = len(body.vertex_groups) > 0  # vertex-group weights only survive the bmesh path
+    part_mesh = _mesh_subset(source.mesh, selected, original.name + ".ca2t_part", exact)
+    body_mesh = _mesh_subset(source.mesh, ~selected, original.name + ".ca2t_body", exact)
+    bpy.data.meshes.remove(source.mesh)
+
+    # The part's mesh lives in world units relative to the pivot (no rotation, no scale).
+    to_part = np.eye(4)
+    to_part[:3, 3] = -pivot
+    part_mesh.transform(_matrix(to_part @ source.world))
+    if np.linalg.det(source.world[:3, :3]) < 0 and hasattr(part_mesh, "flip_normals"):
+        part_mesh.flip_normals()  # a mirrored object had its winding flipped by the transform
+
+    # Keep the original mesh (Revert puts it back) and hide the modifiers that are baked now.
+    original.use_fake_user = True
+    hidden = []
+    for mod in body.modifiers:
+        if mod.show_viewport or mod.show_render:
+            hidden.append([mod.name, mod.show_viewport, mod.show_render])
+            mod.show_viewport = mod.show_render = False
+    body.data = body_mesh
+
+    part = bpy.data.objects.new(body.name + "_part", part_mesh)
+    _link_like(part, body)
+    for i, slot in enumerate(body.material_slots):
+        if slot.link == "OBJECT" and i < len(part.material_slots):
+            part.material_slots[i].link = "OBJECT"
+            part.material_slots[i].material = slot.material
+    _parent_keep_world(part, body, source.world)
+    part.rotation_mode = "AXIS_ANGLE"
+
+    arrow = bpy.data.objects.new(body.name + "_axis", None)
+    arrow.empty_display_type = "SINGLE_ARROW"
+    _link_like(arrow, body)
+    _parent_keep_world(arrow, body, source.world)
+    arrow.hide_render = True
+
+    r = body.ca2t
+    with suspended_updates():
+        r.role = "BODY"
+        r.part, r.arrow = part, arrow
+        r.original_mesh = original
+        r.hidden_modifiers = json.dumps(hidden)
+        r.mesh_pivot = pivot
+        r.motion_type = motion.type
+        r.axis = motion.axis
+        r.pivot = pivot
+        r.magnitude = motion.magnitude
+        pose = prediction.pose
+        r.azimuth, r.elevation, r.inplane = pose.azimuth, pose.elevation, pose.inplane
+        r.fov, r.cam_distance = pose.fov, pose.distance
+        r.norm_center = prediction.normalization.center
+        r.norm_scale = prediction.normalization.scale
+        r.image_path = image_path
+        r.parts.clear()
+        for i, (p, s, m) in enumerate(zip(prediction.part_probabilities, shares, moving_parts)):
+            item = r.parts.add()
+            item.index, item.probability, item.movable_share = i, float(p), float(s)
+            item.moving, item.faces = bool(m), int(counts[i])
+        r.prediction_json = prediction_json
+        for obj, role in ((part, "PART"), (arrow, "ARROW")):
+            obj.ca2t.role = role
+            obj.ca2t.body = body
+    rekey(body, context.scene)
+    return part
+
+
+def prediction_dict(prediction, poly_parts, split) -> dict:
+    """``prediction.to_dict()`` with each part's ``faces`` as polygon indices of the mesh (the
+    faces of the imported file, ``poly_parts`` (n_polygons,) the part of each), not of the
+    triangles the network saw, and ``split``: whether the add-on split it off (``split`` (P,)
+    bool, the predicted moving parts after ``select_moving_parts``)."""
+    d = prediction.to_dict()
+    for i, part in enumerate(d.get("parts", [])):
+        part["faces"] = np.flatnonzero(poly_parts == i).tolist()
+        part["split"] = bool(split[i])
+    return d
+
+
+# ---- keyframes -------------------------------------------------------------------------------
+
+
+def keyframe_settings(scene) -> plan.KeyframeSettings:
+    s = scene.ca2t
+    return plan.KeyframeSettings(s.frame_start, max(s.frame_end, s.frame_start + 1), s.loop,
+                                 s.extrapolate)
+
+
+def current_motion(body) -> MotionParams:
+    """The (possibly edited) motion on ``body``, world space at transfer time."""
+    r = body.ca2t
+    axis = np.array(r.axis, dtype=np.float64)
+    if np.linalg.norm(axis) < 1e-9:
+        axis = np.array([0.0, 0.0, 1.0])
+    return MotionParams(r.motion_type, axis, np.array(r.pivot), r.magnitude)
+
+
+def action_fcurves(obj) -> list:
+    """The F-curves of ``obj``'s action (slotted actions of Blender 4.4+ and the older API)."""
+    ad = obj.animation_data
+    if ad is None or ad.action is None:
+        return []
+    action = ad.action
+    slot = getattr(ad, "action_slot", None)
+    if slot is not None and hasattr(action, "layers"):
+        try:
+            from bpy_extras.anim_utils import action_get_channelbag_for_slot
+            bag = action_get_channelbag_for_slot(action, slot)
+            if bag is not None:
+                return list(bag.fcurves)
+        except ImportError:
+            pass
+    return list(getattr(action, "fcurves", []))
+
+
+def rekey(body, scene) -> None:
+    """Make the part's keyframes, pivot and arrow show the motion stored on ``body``."""
+    r = body.ca2t
+    part, arrow = r.part, r.arrow
+    if part is None:
+        return
+    motion = current_motion(body)
+    pivot = np.array(r.pivot, dtype=np.float64)
+    # Move the mesh so the part's origin sits on the (edited) pivot; the world shape stays.
+    shift = np.array(r.mesh_pivot) - pivot
+    if np.abs(shift).max() > 0:
+        part.data.transform(Matrix.Translation(shift.tolist()))
+        with suspended_updates():
+            r.mesh_pivot = pivot
+    settings = keyframe_settings(scene)
+    if part.animation_data and part.animation_data.action:
+        old = part.animation_data.action
+        part.animation_data_clear()
+        if old.users == 0:
+            bpy.data.actions.remove(old)
+    part.rotation_mode = "AXIS_ANGLE"
+    for frame, value in plan.keyframes(motion.magnitude, settings):
+        loc, aa = plan.part_transform(motion.type, motion.axis, pivot, value)
+        part.location = loc
+        part.rotation_axis_angle = aa
+        part.keyframe_insert("location", frame=frame, group="CA2T")
+        part.keyframe_insert("rotation_axis_angle", frame=frame, group="CA2T")
+    for fc in action_fcurves(part):
+        for kp in fc.keyframe_points:
+            kp.interpolation = "LINEAR"
+    if part.animation_data and part.animation_data.action:
+        part.animation_data.action.name = part.name + "_motion"
+    scene.frame_start = settings.frame_start
+    scene.frame_end = settings.last_frame
+    if arrow is not None:
+        dims = np.array(part.dimensions)
+        arrow.empty_display_size = float(max(dims.max() * 0.6, 1e-3))
+        arrow.matrix_basis = _matrix(plan.axis_arrow_matrix(motion.axis, pivot, 1.0))
+    scene.frame_set(scene.frame_current)
+
+
+# ---- revert ----------------------------------------------------------------------------------
+
+
+def result_body(obj) -> Optional[bpy.types.Object]:
+    """The body of the transfer ``obj`` belongs to (itself, its part or its arrow), or None."""
+    if obj is None:
+        return None
+    if obj.ca2t.role == "BODY":
+        return obj
+    if obj.ca2t.role in ("PART", "ARROW") and obj.ca2t.body is not None:
+        return obj.ca2t.body
+    return None
+
+
+def revert(body) -> None:
+    """Rejoin: delete the part and the arrow, give ``body`` back its original mesh and modifiers."""
+    r = body.ca2t
+    if r.role != "BODY":
+        return
+    for obj in (r.part, r.arrow):
+        if obj is None:
+            continue
+        data = obj.data
+        action = obj.animation_data.action if obj.animation_data else None
+        bpy.data.objects.remove(obj)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+        if action is not None and action.users == 0:
+            bpy.data.actions.remove(action)
+    if r.original_mesh is not None:
+        baked = body.data
+        body.data = r.original_mesh
+        body.data.use_fake_user = False
+        if baked is not None and baked != body.data and baked.users == 0:
+            bpy.data.meshes.remove(baked)
+    for name, show_viewport, show_render in json.loads(r.hidden_modifiers or "[]"):
+        mod = body.modifiers.get(name)
+        if mod is not None:
+            mod.show_viewport, mod.show_render = show_viewport, show_render
+    with suspended_updates():
+        r.role = "NONE"
+        r.part = r.arrow = None
+        r.original_mesh = None
+        r.hidden_modifiers = ""
+        r.parts.clear()
+        r.prediction_json = ""
+
+
+def resplit(context, body, moving) -> bpy.types.Object:
+    """Split again with the candidate parts ``moving`` (P,) bool chosen by the user, keeping the
+    (possibly edited) motion; no network run. The stored prediction stays the network's."""
+    from ca2t_core.camera import CameraPose
+    from ca2t_core.frame import Normalization
+    from ca2t_core.model.predictor import Prediction  # numpy-only module level: no torch needed
+    r = body.ca2t
+    stored = r.prediction_json
+    d = json.loads(stored)
+    motion, image_path = current_motion(body), r.image_path
+    revert(body)
+    source = read_source(body, context.evaluated_depsgraph_get())
+    poly_parts = np.full(source.n_polygons, -1, np.int64)
+    for i, part in enumerate(d["parts"]):
+        poly_parts[np.asarray(part["faces"], dtype=np.int64)] = i
+    if (poly_parts < 0).any():
+        bpy.data.meshes.remove(source.mesh)
+        raise InputError("the mesh changed since Transfer; run Transfer Articulation again")
+    parts = d["parts"]
+    prediction = Prediction(
+        pose=CameraPose.from_dict(d["pose"]), motion=motion,
+        motion_normalized=MotionParams.from_dict(d["motion_normalized"]),
+        normalization=Normalization.from_dict(d["normalization"]),
+        part_probabilities=np.array([p["probability"] for p in parts]),
+        part_movable_share=np.array([p.get("movable_share", p["probability"]) for p in parts]),
+        moving_parts=np.asarray(moving, bool), face_parts=poly_parts[source.tri_polygon])
+    part = apply_prediction(context, body, source, prediction, image_path)
+    # Keep the network's prediction on record, with the user's choice of parts.
+    for p, item in zip(d["parts"], r.parts):
+        p["split"] = bool(item.moving)
+    with suspended_updates():
+        r.prediction_json = json.dumps(d)
+    return part
+
+
+# ---- camera ----------------------------------------------------------------------------------
+
+
+def predicted_camera_matrix(body) -> np.ndarray:
+    """(4, 4) world matrix of the predicted camera stored on ``body``."""
+    from ca2t_core.camera import CameraPose
+    from ca2t_core.frame import Normalization
+    r = body.ca2t
+    pose = CameraPose(r.azimuth, r.elevation, r.inplane, r.fov, r.cam_distance)
+    return plan.camera_matrix_world(pose, Normalization(tuple(r.norm_center), r.norm_scale))
+
+
+def match_camera(context, body) -> bpy.types.Object:
+    """A camera at the predicted pose and FOV, the reference image as its background; made the
+    scene camera. Reuses the body's camera when it has one."""
+    from ca2t_core.camera import CameraPose
+    r = body.ca2t
+    cam = r.camera
+    if cam is None or cam.type != "CAMERA":
+        cam = bpy.data.objects.new(body.name + "_camera", bpy.data.cameras.new(body.name + "_camera"))
+        _link_like(cam, body)
+        r.camera = cam
+    pose = CameraPose(r.azimuth, r.elevation, r.inplane, r.fov, r.cam_distance)
+    cam.matrix_world = _matrix(predicted_camera_matrix(body))
+    data = cam.data
+    data.sensor_fit = "VERTICAL"
+    data.lens = pose.lens_mm(data.sensor_height)
+    data.clip_start = 0.01 / max(r.norm_scale, 1e-9)
+    data.clip_end = 100.0 / max(r.norm_scale, 1e-9)
+    scene = context.scene
+    scene.camera = cam
+    path = bpy.path.abspath(r.image_path or scene.ca2t.image_path)
+    if path:
+        try:
+            image = bpy.data.images.load(path, check_existing=True)
+        except RuntimeError:
+            image = None
+        if image is not None:
+            data.show_background_images = True
+            bg = data.background_images[0] if len(data.background_images) else data.background_images.new()
+            bg.image = image
+            bg.alpha = 0.6
+            bg.display_depth = "FRONT"
+            w, h = image.size
+            if w and h:
+                scene.render.resolution_x, scene.render.resolution_y = w, h
+    return cam

@@ -1,0 +1,378 @@
+"""Operators of the Articulation tab: transfer, revert, flip, reset, match camera, export.
+
+``object.ca2t_transfer`` is one undoable step. Run from a script (``EXEC_DEFAULT``, the headless
+``ca2t transfer``) it predicts and applies synchronously; run from the UI (``INVOKE_DEFAULT``) the
+network runs in a worker thread while a modal timer keeps Blender responsive, shows progress and
+lets Esc cancel. Both paths share ``_prepare`` and ``_finish``.
+
+The predictor (torch model) is loaded once per (checkpoint, device, points, threshold) and kept.
+"""
+
+import threading
+import traceback
+
+import bpy
+from bpy.props import StringProperty
+from bpy_extras.io_utils import ExportHelper
+
+from ca2t_core.errors import CA2TError, InputError, WeightsError
+
+from . import apply, export, preferences
+
+_PREDICTORS: dict = {}
+
+
+def get_predictor(context):
+    """The cached ``Predictor`` for the current preferences (loads the weights once)."""
+    prefs = preferences.get(context)
+    preferences.add_dependency_paths(prefs.site_packages)
+    key = (bpy.path.abspath(prefs.checkpoint) if prefs.checkpoint else "", prefs.device,
+           int(prefs.points_per_part), round(float(prefs.threshold), 6))
+    if key not in _PREDICTORS:
+        try:
+            import torch  # noqa: F401  (a clear message when it is missing)
+        except ImportError:
+            raise InputError("PyTorch is not available in Blender's Python: open Edit > "
+                             "Preferences > Add-ons > CA2T Articulation and click 'Install "
+                             "PyTorch', or set 'Extra site-packages' to a Python 3.11 environment "
+                             "that has torch") from None
+        from ca2t_core.model.predictor import Predictor
+        _PREDICTORS.clear()  # one model in memory at a time
+        _PREDICTORS[key] = Predictor(checkpoint=key[0] or None, device=key[1],
+                                     points_per_part=key[2] or None, threshold=key[3])
+    return _PREDICTORS[key]
+
+
+def set_predictor(context, predictor) -> None:
+    """Use ``predictor`` for the current preferences (benchmarks, tests with other weights)."""
+    prefs = preferences.get(context)
+    key = (bpy.path.abspath(prefs.checkpoint) if prefs.checkpoint else "", prefs.device,
+           int(prefs.points_per_part), round(float(prefs.threshold), 6))
+    _PREDICTORS.clear()
+    _PREDICTORS[key] = predictor
+
+
+def _candidate_objects(context):
+    """The mesh objects the user means: the active one, plus other selected meshes (each one
+    candidate part). Parts and arrows of an earlier result count as their body."""
+    active = apply.result_body(context.active_object) or context.active_object
+    selected = []
+    for obj in context.selected_objects:
+        obj = apply.result_body(obj) or obj
+        if obj.type == "MESH" and obj not in selected and obj != active:
+            selected.append(obj)
+    return active, selected
+
+
+class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
+    """Predict from the reference image how a part of the mesh moves, split it off, put its
+    pivot on the hinge and keyframe the motion"""
+
+    bl_idname = "object.ca2t_transfer"
+    bl_label = "Transfer Articulation"
+    bl_options = {"REGISTER", "UNDO"}
+
+    image: StringProperty(name="Image", subtype="FILE_PATH",
+                          description="Reference image; empty uses the one set in the panel")
+
+    _thread = None
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        if obj is None or (obj.type != "MESH" and apply.result_body(obj) is None):
+            cls.poll_message_set("Select the mesh object to animate (the object at rest) and make "
+                                 "it active")
+            return False
+        return True
+
+    # -- shared steps ---------------------------------------------------------------------------
+    def _prepare(self, context):
+        """Check the inputs, undo an earlier result, bake the mesh; returns (body, source,
+        image array, image path, predictor)."""
+        active, others = _candidate_objects(context)
+        if active is None or active.type != "MESH":
+            raise InputError("select the mesh object to animate (the object at rest) and make it active")
+        path = self.image or context.scene.ca2t.image_path
+        image = apply.load_image_array(path)
+        if len(active.data.polygons) == 0 and active.ca2t.role != "BODY":
+            raise InputError(f"'{active.name}' has no faces; transfer needs a surface mesh")
+        predictor = get_predictor(context)
+        for obj in [active, *others]:
+            apply.revert(obj)  # running again replaces the earlier result
+        if others:
+            apply.join_candidates(context, [active, *others], active)
+        source = apply.read_source(active, context.evaluated_depsgraph_get())
+        return active, source, image, path, predictor
+
+    @staticmethod
+    def _predict(predictor, image, source, seed):
+        return predictor.predict(image, source.vertices, source.triangles,
+                                 face_parts=source.candidates, seed=seed)
+
+    def _finish(self, context, body, source, prediction, path):
+        part = apply.apply_prediction(context, body, source, prediction, path)
+        for obj in context.selected_objects:
+            obj.select_set(False)
+        part.select_set(True)
+        context.view_layer.objects.active = body
+        body.select_set(True)
+        r = body.ca2t
+        unit = "rad" if r.motion_type == "revolute" else "units"
+        self.report({"INFO"}, f"{r.motion_type} part '{part.name}' ({len(part.data.polygons)} "
+                              f"faces), magnitude {r.magnitude:.3f} {unit}")
+
+    def _fail(self, exc, source=None):
+        try:
+            if source is not None and source.mesh.users == 0:
+                bpy.data.meshes.remove(source.mesh)  # the baked copy, if the split did not use it
+        except ReferenceError:
+            pass  # already consumed by the split
+        if not isinstance(exc, (CA2TError, ValueError)):
+            traceback.print_exc()  # a bug, not a user error: keep the details in the console
+            exc = f"Transfer failed ({type(exc).__name__}: {exc}); the console has the details"
+        self.report({"ERROR"}, str(exc))
+        return {"CANCELLED"}
+
+    # -- synchronous path (scripts, headless) ---------------------------------------------------
+    def execute(self, context):
+        wm = context.window_manager
+        wm.progress_begin(0, 3)
+        source = None
+        try:
+            body, source, image, path, predictor = self._prepare(context)
+            wm.progress_update(1)
+            prediction = self._predict(predictor, image, source, context.scene.ca2t.seed)
+            wm.progress_update(2)
+            self._finish(context, body, source, prediction, path)
+        except Exception as exc:  # noqa: BLE001 - every failure is reported, never a traceback
+            return self._fail(exc, source)
+        finally:
+            wm.progress_end()
+        return {"FINISHED"}
+
+    # -- interactive path: the network in a worker thread ---------------------------------------
+    def invoke(self, context, event):
+        if context.window is None:  # no event loop (background mode): nothing to keep responsive
+            return self.execute(context)
+        try:
+            self._state = self._prepare(context)
+        except (CA2TError, ValueError) as exc:
+            return self._fail(exc)
+        body, source, image, path, predictor = self._state
+        self._result = {}
+        seed = context.scene.ca2t.seed
+
+        def work():  # no bpy in here: the arrays were read in the main thread
+            try:
+                self._result["prediction"] = self._predict(predictor, image, source, seed)
+            except Exception as exc:  # reported in the main thread
+                self._result["error"] = exc
+
+        self._thread = threading.Thread(target=work, daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        self._ticks = 0
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        context.workspace.status_text_set("CA2T: predicting the articulation... (Esc to cancel)")
+        return {"RUNNING_MODAL"}
+
+    def _end_modal(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        body, source, image, path, predictor = self._state
+        if event.type == "ESC":
+            self._end_modal(context)  # the thread finishes on its own; its result is dropped
+            return self._fail(InputError("transfer cancelled"), source)
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        self._ticks += 1
+        context.window_manager.progress_update(min(95, self._ticks))
+        if self._thread.is_alive():
+            return {"RUNNING_MODAL"}
+        self._end_modal(context)
+        if "error" in self._result:
+            exc = self._result["error"]
+            if not isinstance(exc, (CA2TError, ValueError)):
+                exc = WeightsError(f"the network failed ({type(exc).__name__}: {exc}); check the "
+                                   "checkpoint and device in the add-on preferences")
+            return self._fail(exc, source)
+        try:
+            self._finish(context, body, source, self._result["prediction"], path)
+        except (CA2TError, ValueError) as exc:
+            return self._fail(exc, source)
+        return {"FINISHED"}
+
+
+class _ResultOperator:
+    """Operators that act on an existing transfer result (the active object's body)."""
+
+    @classmethod
+    def poll(cls, context):
+        return apply.result_body(context.active_object) is not None
+
+    def body(self, context):
+        return apply.result_body(context.active_object)
+
+
+class OBJECT_OT_ca2t_revert(_ResultOperator, bpy.types.Operator):
+    """Rejoin the part: delete the split-off part and its arrow, restore the original mesh"""
+
+    bl_idname = "object.ca2t_revert"
+    bl_label = "Revert"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        body = self.body(context)
+        apply.revert(body)
+        context.view_layer.objects.active = body
+        body.select_set(True)
+        return {"FINISHED"}
+
+
+class OBJECT_OT_ca2t_flip(_ResultOperator, bpy.types.Operator):
+    """Make the part move the other way (reverse the axis)"""
+
+    bl_idname = "object.ca2t_flip"
+    bl_label = "Flip Direction"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        r = self.body(context).ca2t
+        r.axis = [-a for a in r.axis]  # the update callback re-keys
+        return {"FINISHED"}
+
+
+class OBJECT_OT_ca2t_reset(_ResultOperator, bpy.types.Operator):
+    """Put back the motion the network predicted (undo manual edits)"""
+
+    bl_idname = "object.ca2t_reset"
+    bl_label = "Reset to Prediction"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        import json
+
+        import numpy as np
+
+        from ca2t_core import articulation_plan as plan
+        from ca2t_core.motion import MotionParams
+        body = self.body(context)
+        r = body.ca2t
+        motion = MotionParams.from_dict(json.loads(r.prediction_json)["motion"]).canonical()
+        # The pivot goes back to the point of the predicted axis next to the part.
+        part = r.part
+        local = np.array([v.co for v in part.data.vertices]) + np.array(r.mesh_pivot)
+        with apply.suspended_updates():
+            r.motion_type, r.axis, r.magnitude = motion.type, motion.axis, motion.magnitude
+            r.pivot = plan.pivot_point(motion, local)
+        apply.rekey(body, context.scene)
+        return {"FINISHED"}
+
+
+class OBJECT_OT_ca2t_toggle_part(_ResultOperator, bpy.types.Operator):
+    """Move this candidate part with the others, or leave it on the body (splits again, keeps the
+    motion)"""
+
+    bl_idname = "object.ca2t_toggle_part"
+    bl_label = "Toggle Part"
+    bl_options = {"REGISTER", "UNDO"}
+
+    index: bpy.props.IntProperty(name="Part", min=0)
+
+    def execute(self, context):
+        body = self.body(context)
+        moving = [item.moving for item in body.ca2t.parts]
+        if self.index >= len(moving):
+            self.report({"ERROR"}, f"there is no candidate part {self.index}")
+            return {"CANCELLED"}
+        moving[self.index] = not moving[self.index]
+        if not any(moving) or all(moving):
+            self.report({"ERROR"}, "at least one part must move and one must stay with the body")
+            return {"CANCELLED"}
+        try:
+            apply.resplit(context, body, moving)
+        except (CA2TError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        context.view_layer.objects.active = body
+        return {"FINISHED"}
+
+
+class OBJECT_OT_ca2t_match_camera(_ResultOperator, bpy.types.Operator):
+    """Add a camera at the predicted pose and field of view with the reference image as its
+    background, and look through it"""
+
+    bl_idname = "object.ca2t_match_camera"
+    bl_label = "Match Camera"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        cam = apply.match_camera(context, self.body(context))
+        for area in (context.screen.areas if context.screen else []):
+            if area.type == "VIEW_3D":
+                area.spaces.active.region_3d.view_perspective = "CAMERA"
+        self.report({"INFO"}, f"camera '{cam.name}' matches the predicted view")
+        return {"FINISHED"}
+
+
+class EXPORT_SCENE_OT_ca2t_gltf(_ResultOperator, bpy.types.Operator, ExportHelper):
+    """Export the body and its animated part as glTF binary (.glb)"""
+
+    bl_idname = "export_scene.ca2t_gltf"
+    bl_label = "Export Animated glTF"
+    filename_ext = ".glb"
+    filter_glob: StringProperty(default="*.glb", options={"HIDDEN"})
+
+    def execute(self, context):
+        try:
+            export.export_gltf(context, self.body(context), self.filepath)
+        except (CA2TError, OSError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {self.filepath}")
+        return {"FINISHED"}
+
+
+class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
+    """Export the result as a URDF folder <object>_urdf in the chosen folder (PartNet-Mobility
+    layout: mobility.urdf and one mesh per link) with the predicted joint, its limits from the
+    keyed range"""
+
+    bl_idname = "export_scene.ca2t_urdf"
+    bl_label = "Export URDF"
+
+    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "choose a folder to write the URDF into")
+            return {"CANCELLED"}
+        try:
+            body = self.body(context)
+            folder, overwrite = export.urdf_folder_in(self.directory, body)
+            folder = export.export_urdf(context, body, folder, overwrite=overwrite)
+        except (CA2TError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {folder}")
+        return {"FINISHED"}
+
+
+classes = (OBJECT_OT_ca2t_transfer, OBJECT_OT_ca2t_revert, OBJECT_OT_ca2t_flip,
+           OBJECT_OT_ca2t_reset, OBJECT_OT_ca2t_toggle_part, OBJECT_OT_ca2t_match_camera,
+           EXPORT_SCENE_OT_ca2t_gltf, EXPORT_SCENE_OT_ca2t_urdf)

@@ -1,0 +1,113 @@
+#!/usr/bin/env python3
+"""Build the Blender extension zip: ``dist/ca2t_articulation-<version>.zip``.
+
+    python3 build.py addon [--wheels DIR]        (or: python3 blender_addon/package.py ...)
+
+The zip holds the add-on modules at its root (with ``blender_manifest.toml``), the library under
+``vendor/ca2t_core`` (the add-on puts ``vendor`` on ``sys.path``, since ``ca2t_core`` imports itself
+by absolute name) with its shipped weights ``ca2t_core/weights/*``, and, with ``--wheels DIR``,
+every ``.whl`` of DIR under ``wheels/`` listed in the manifest so Blender installs them offline
+(e.g. ``pip download torch pillow --only-binary=:all: --python-version 3.11 -d DIR``).
+Installable with Edit > Preferences > Get Extensions > Install from Disk, or
+``blender --command extension install-file -r user_default -e dist/ca2t_articulation-*.zip``.
+
+Standard library only.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+CORE = ROOT / "ca2t_core"
+SKIP_DIRS = {"__pycache__"}
+ADDON_SKIP = {"package.py"}
+# What of ca2t_core the extension needs: its Python modules and the shipped weights.
+CORE_SUFFIXES = {".py"}
+WEIGHT_SUFFIXES = {".pt", ".json"}
+
+
+def _files(folder: Path, keep) -> list:
+    out = []
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder)
+        if path.is_file() and not (set(rel.parts) & SKIP_DIRS) and keep(rel):
+            out.append((path, rel))
+    return out
+
+
+# Wheel platform tags -> Blender extension platforms.
+PLATFORMS = (("manylinux", "x86_64", "linux-x64"), ("linux", "x86_64", "linux-x64"),
+             ("manylinux", "aarch64", "linux-arm64"), ("win", "amd64", "windows-x64"),
+             ("macosx", "arm64", "macos-arm64"), ("macosx", "x86_64", "macos-x64"))
+
+
+def wheel_platforms(wheels: list) -> list:
+    """The Blender platforms the platform-specific wheels are for (empty: pure Python only)."""
+    found = set()
+    for w in wheels:
+        tag = w.stem.split("-")[-1].lower()
+        if tag == "any":
+            continue
+        found |= {name for os_, arch, name in PLATFORMS if tag.startswith(os_) and tag.endswith(arch)}
+    return sorted(found)
+
+
+def manifest_text(wheels: list) -> str:
+    """The manifest, with a ``wheels`` list (and ``platforms`` for platform-specific wheels)
+    when wheels are bundled."""
+    text = (HERE / "blender_manifest.toml").read_text()
+    if wheels:
+        lines = "wheels = [" + ", ".join(f'"./wheels/{w.name}"' for w in wheels) + "]\n"
+        platforms = wheel_platforms(wheels)
+        if platforms:
+            lines += "platforms = [" + ", ".join(f'"{p}"' for p in platforms) + "]\n"
+        # Top-level keys must come before the first [table].
+        head, sep, tail = text.partition("\n[")
+        text = f"{head.rstrip()}\n\n{lines}{sep}{tail}" if sep else f"{text}\n{lines}"
+    return text
+
+
+def build(out_dir: Path, wheels_dir: Path | None = None) -> Path:
+    manifest = tomllib.loads((HERE / "blender_manifest.toml").read_text())
+    wheels = sorted(Path(wheels_dir).glob("*.whl")) if wheels_dir else []
+    if wheels_dir and not wheels:
+        sys.exit(f"no .whl files in {wheels_dir}; fill it with `pip download torch pillow "
+                 f"--only-binary=:all: --python-version 3.11 -d {wheels_dir}`")
+    weights = _files(CORE / "weights", lambda r: r.suffix in WEIGHT_SUFFIXES) if (CORE / "weights").is_dir() else []
+    if not weights:
+        print("warning: ca2t_core/weights/ has no weights; the extension will ask for a checkpoint",
+              file=sys.stderr)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{manifest['id']}-{manifest['version']}.zip"
+    tmp = path.with_suffix(".zip.tmp")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("blender_manifest.toml", manifest_text(wheels))
+        for src, rel in _files(HERE, lambda r: r.suffix == ".py" and r.name not in ADDON_SKIP):
+            z.write(src, rel.as_posix())
+        for src, rel in _files(CORE, lambda r: r.suffix in CORE_SUFFIXES):
+            z.write(src, f"vendor/ca2t_core/{rel.as_posix()}")
+        for src, rel in weights:
+            z.write(src, f"vendor/ca2t_core/weights/{rel.as_posix()}", zipfile.ZIP_STORED)
+        for w in wheels:
+            z.write(w, f"wheels/{w.name}", zipfile.ZIP_STORED)
+    tmp.replace(path)
+    return path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--wheels", help="folder of .whl files (torch, pillow) to bundle for offline machines")
+    p.add_argument("--out", default=str(ROOT / "dist"), help="output folder (default: dist/)")
+    args = p.parse_args(argv)
+    path = build(Path(args.out), Path(args.wheels) if args.wheels else None)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

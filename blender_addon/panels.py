@@ -1,0 +1,135 @@
+"""The "Articulation" tab of the 3D viewport's sidebar. Drawing only reads properties."""
+from __future__ import annotations
+
+import bpy
+
+from . import apply, preferences
+
+
+class _Panel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Articulation"
+
+
+class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
+    bl_label = "Transfer Articulation"
+
+    def draw(self, context):
+        layout = self.layout
+        s = context.scene.ca2t
+        obj = context.active_object
+        body = apply.result_body(obj)
+        col = layout.column()
+        if obj is None or (obj.type != "MESH" and body is None):
+            col.label(text="Select the mesh object at rest", icon="ERROR")
+        else:
+            col.label(text=f"Object: {(body or obj).name}", icon="MESH_DATA")
+            extra = [o for o in context.selected_objects if o.type == "MESH" and o != obj
+                     and apply.result_body(o) is None]
+            if extra:
+                col.label(text=f"{len(extra) + 1} objects: each one candidate part", icon="INFO")
+        col.prop(s, "image_path")
+        image = _image(s.image_path)
+        if image is not None and image.preview is not None:
+            col.template_icon(icon_value=image.preview.icon_id, scale=8.0)
+        row = col.row(align=True)
+        row.prop(s, "frame_start")
+        row.prop(s, "frame_end")
+        row = col.row(align=True)
+        row.prop(s, "extrapolate")
+        row.prop(s, "loop", toggle=True)
+        col.prop(s, "seed")
+        col.separator()
+        label = "Transfer Again" if body is not None else "Transfer Articulation"
+        col.operator("object.ca2t_transfer", text=label, icon="CON_PIVOT")
+        if "not found" in preferences.torch_status():
+            col.label(text="PyTorch missing: see the add-on preferences", icon="ERROR")
+
+
+def _image(path):
+    if not path:
+        return None
+    abspath = bpy.path.abspath(path)
+    for image in bpy.data.images:
+        if bpy.path.abspath(image.filepath) == abspath:
+            return image
+    return None
+
+
+class VIEW3D_PT_ca2t_result(_Panel, bpy.types.Panel):
+    bl_label = "Prediction"
+    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
+
+    @classmethod
+    def poll(cls, context):
+        return apply.result_body(context.active_object) is not None
+
+    def draw(self, context):
+        layout = self.layout
+        body = apply.result_body(context.active_object)
+        r = body.ca2t
+        col = layout.column()
+        col.prop(r, "motion_type")
+        col.prop(r, "axis")
+        col.prop(r, "pivot")
+        col.prop(r, "angle" if r.motion_type == "revolute" else "distance", text="Magnitude")
+        row = col.row(align=True)
+        row.operator("object.ca2t_flip", icon="ARROW_LEFTRIGHT")
+        row.operator("object.ca2t_reset", icon="LOOP_BACK")
+        col.operator("object.ca2t_revert", icon="UNLINKED")
+
+
+class VIEW3D_PT_ca2t_parts(_Panel, bpy.types.Panel):
+    bl_label = "Candidate Parts"
+    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
+
+    @classmethod
+    def poll(cls, context):
+        return apply.result_body(context.active_object) is not None
+
+    def draw(self, context):
+        r = apply.result_body(context.active_object).ca2t
+        col = self.layout.column(align=True)
+        col.label(text="Ticked parts move (click to change)")
+        for item in r.parts:
+            row = col.row()
+            op = row.operator("object.ca2t_toggle_part", text=f"part {item.index}: {item.faces} faces",
+                              icon="CHECKBOX_HLT" if item.moving else "CHECKBOX_DEHLT", emboss=False)
+            op.index = item.index
+            row.label(text=f"p = {item.probability:.2f}")
+
+
+class VIEW3D_PT_ca2t_camera(_Panel, bpy.types.Panel):
+    bl_label = "Camera"
+    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return apply.result_body(context.active_object) is not None
+
+    def draw(self, context):
+        r = apply.result_body(context.active_object).ca2t
+        col = self.layout.column(align=True)
+        for name in ("azimuth", "elevation", "inplane", "fov", "cam_distance"):
+            col.prop(r, name)
+        self.layout.operator("object.ca2t_match_camera", icon="CAMERA_DATA")
+
+
+class VIEW3D_PT_ca2t_export(_Panel, bpy.types.Panel):
+    bl_label = "Export"
+    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
+
+    @classmethod
+    def poll(cls, context):
+        return apply.result_body(context.active_object) is not None
+
+    def draw(self, context):
+        row = self.layout.row(align=True)
+        row.operator("export_scene.ca2t_gltf", text="glTF (.glb)", icon="EXPORT")
+        row.operator("export_scene.ca2t_urdf", text="URDF", icon="EXPORT")
+
+
+classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_parts,
+           VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export)

@@ -1,0 +1,145 @@
+"""What the add-on stores in the .blend file: the inputs on the scene, the result on the object.
+
+``Scene.ca2t`` (``CA2T_SceneSettings``): the reference image and the animation settings.
+``Object.ca2t`` (``CA2T_Result``): on the body (the object the user ran Transfer on), the link to
+the split-off part, the axis arrow, the original mesh (for Revert), the prediction (editable:
+type, axis, pivot, magnitude, camera) and the per-part probabilities. On the part and the arrow,
+only ``role`` and ``body``.
+
+Coordinates: the motion (axis, pivot, prismatic magnitude) is in the world frame as it was when
+Transfer ran; the part and the arrow are parented to the body with that frame as their parent
+space, so they follow the body when it is moved later.
+
+Editing the motion or the animation settings calls ``apply.rekey`` through the update callbacks,
+so the keyframes always show what the panel says.
+"""
+
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+                       FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
+
+from . import apply
+
+
+def _rekey(self, context):
+    body = self.id_data
+    if apply.updates_suspended() or self.role != "BODY":
+        return
+    apply.rekey(body, context.scene)
+
+
+def _rekey_scene(self, context):
+    if apply.updates_suspended():
+        return
+    for obj in context.scene.objects:
+        if obj.ca2t.role == "BODY":
+            apply.rekey(obj, context.scene)
+
+
+def _load_image(self, context):
+    """Load the picked image once (here, not in draw()) so the panel can show its preview."""
+    path = bpy.path.abspath(self.image_path)
+    if not path:
+        return
+    try:
+        image = bpy.data.images.load(path, check_existing=True)
+    except RuntimeError:
+        return  # Transfer reports the unreadable file with what to do
+    image.preview_ensure()
+
+
+class CA2T_PartProbability(bpy.types.PropertyGroup):
+    """One candidate part of the prediction."""
+
+    index: IntProperty(name="Part")
+    probability: FloatProperty(name="Probability", min=0.0, max=1.0, subtype="FACTOR")
+    movable_share: FloatProperty(name="Movable share", min=0.0, max=1.0, subtype="FACTOR")
+    moving: BoolProperty(name="Moving")
+    faces: IntProperty(name="Faces")
+
+
+def _get_angle(self):
+    return self.magnitude
+
+
+def _set_angle(self, value):
+    self.magnitude = value
+
+
+class CA2T_Result(bpy.types.PropertyGroup):
+    role: EnumProperty(name="Role", items=[("NONE", "None", "Not part of a transfer"),
+                                           ("BODY", "Body", "The object Transfer ran on"),
+                                           ("PART", "Part", "The split-off moving part"),
+                                           ("ARROW", "Arrow", "The axis arrow")], default="NONE")
+    body: PointerProperty(type=bpy.types.Object, name="Body")
+    part: PointerProperty(type=bpy.types.Object, name="Part")
+    arrow: PointerProperty(type=bpy.types.Object, name="Axis arrow")
+    camera: PointerProperty(type=bpy.types.Object, name="Camera")
+    original_mesh: PointerProperty(type=bpy.types.Mesh, name="Original mesh",
+                                   description="The mesh before Transfer; Revert puts it back")
+    hidden_modifiers: StringProperty(
+        name="Hidden modifiers",
+        description="JSON list of modifiers baked into the split mesh and hidden; Revert shows them again")
+    mesh_pivot: FloatVectorProperty(size=3, subtype="TRANSLATION",
+                                    description="Where the part's mesh origin is now (internal)")
+
+    motion_type: EnumProperty(name="Type", items=[("revolute", "Revolute", "Rotates about the axis"),
+                                                  ("prismatic", "Prismatic", "Slides along the axis")],
+                              update=_rekey)
+    axis: FloatVectorProperty(name="Axis", size=3, default=(0.0, 0.0, 1.0), subtype="XYZ",
+                              description="Motion axis in world space (normalized when keyed)",
+                              update=_rekey)
+    pivot: FloatVectorProperty(name="Pivot", size=3, subtype="TRANSLATION",
+                               description="The part's origin on the hinge, world space",
+                               update=_rekey)
+    magnitude: FloatProperty(name="Magnitude", update=_rekey,
+                             description="Radians (revolute) or scene units (prismatic), "
+                                         "right-hand rule about the axis")
+    # The same value shown in the scene's angle / length unit.
+    angle: FloatProperty(name="Angle", subtype="ANGLE", get=_get_angle, set=_set_angle,
+                         description="How far the part turns, right-hand rule about the axis")
+    distance: FloatProperty(name="Distance", subtype="DISTANCE", unit="LENGTH", get=_get_angle,
+                            set=_set_angle, description="How far the part slides along the axis")
+
+    azimuth: FloatProperty(name="Azimuth", description="Predicted camera, degrees")
+    elevation: FloatProperty(name="Elevation", description="Predicted camera, degrees")
+    inplane: FloatProperty(name="In-plane", description="Predicted camera roll, degrees")
+    fov: FloatProperty(name="FOV", default=40.0, min=1.0, max=179.0,
+                       description="Predicted vertical field of view, degrees")
+    cam_distance: FloatProperty(name="Distance", default=2.0, min=1e-4,
+                                description="Predicted camera distance, normalized units")
+    norm_center: FloatVectorProperty(size=3, description="Normalization centre (world)")
+    norm_scale: FloatProperty(default=1.0, description="Normalization scale (1 / largest extent)")
+
+    parts: CollectionProperty(type=CA2T_PartProbability)
+    image_path: StringProperty(name="Image", subtype="FILE_PATH")
+    prediction_json: StringProperty(description="The prediction as the predictor returned it")
+
+
+class CA2T_SceneSettings(bpy.types.PropertyGroup):
+    image_path: StringProperty(name="Reference image", subtype="FILE_PATH",
+                               description="Photo of the object with its part moved",
+                               update=_load_image)
+    frame_start: IntProperty(name="Rest frame", default=1, update=_rekey_scene,
+                             description="Frame where the part is at rest")
+    frame_end: IntProperty(name="Moved frame", default=48, update=_rekey_scene,
+                           description="Frame where the part reaches the predicted motion")
+    loop: BoolProperty(name="Loop back", default=False, update=_rekey_scene,
+                       description="Go back to rest after the moved frame (as many frames again)")
+    extrapolate: FloatProperty(name="Amount", default=1.0, min=-10.0, max=10.0, update=_rekey_scene,
+                               description="Share of the predicted magnitude reached at the moved "
+                                           "frame: < 1 interpolates, > 1 extrapolates")
+    seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the point sampling")
+
+
+classes = (CA2T_PartProbability, CA2T_Result, CA2T_SceneSettings)
+
+
+def register_properties():
+    bpy.types.Object.ca2t = PointerProperty(type=CA2T_Result)
+    bpy.types.Scene.ca2t = PointerProperty(type=CA2T_SceneSettings)
+
+
+def unregister_properties():
+    del bpy.types.Scene.ca2t
+    del bpy.types.Object.ca2t
