@@ -47,6 +47,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def blender_environment(executable: str) -> dict:
+    """The environment for a Blender process: its own folder first on PATH.
+
+    A Blender built against the system Python (Debian's) lets that Python find its home from the
+    first ``python3`` on PATH; under pyenv or a virtual environment that is another Python whose
+    standard library and site-packages (no numpy) do not belong to Blender's.
+    """
+    env = dict(os.environ)
+    here = os.path.dirname(os.path.abspath(executable))
+    env["PATH"] = here + os.pathsep + env.get("PATH", "")
+    env.pop("PYTHONHOME", None)
+    return env
+
+
 def blender_command(blender: str = None, use_bpy_module: bool = False) -> list:
     """The command prefix that runs the render script; arguments for it follow."""
     if not use_bpy_module:
@@ -100,7 +114,7 @@ class _Chunk:
         self.tail = collections.deque(maxlen=40)
         self.proc = subprocess.Popen(command + ["--range", f"{a}:{b}"], stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1, cwd=str(ROOT),
-                                     errors="replace")
+                                     errors="replace", env=blender_environment(command[0]))
         self.thread = threading.Thread(target=self._read, args=(events,), daemon=True)
         self.thread.start()
 
