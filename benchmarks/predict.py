@@ -84,6 +84,7 @@ def main():
     tmp.cleanup()
     print(f"warm, 20 candidate parts x {predictor.points_per_part} points: median {np.median(times) * 1000:.1f} ms, "
           f"min {np.min(times) * 1000:.1f} ms over {args.repeats} calls (goal < 100 ms)")
+    print(f"warm / goal: {np.median(times) * 1000 / 100.0:.2f}")
 
 
 if __name__ == "__main__":

@@ -64,6 +64,7 @@ def main(argv=None) -> int:
             images = len(list((out / "samples").glob("*.json")))
             print(f"jobs {jobs}: {images} images in {seconds:.1f} s")
             print(f"images/s: {images / seconds:.1f}")
+            print(f"images/s / goal (30): {images / seconds / 30.0:.2f}")
     return 0
 
 

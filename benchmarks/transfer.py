@@ -125,6 +125,8 @@ def main(argv=None) -> int:
         total, pred = statistics.median(totals) * 1e3, statistics.median(predicts) * 1e3
         print(f"{len(f):>9} {total:>9.0f} {pred:>11.0f} {max(total - pred, 0):>11.0f} "
               f"{len(obj.ca2t.part.data.polygons):>11}", flush=True)
+        if abs(len(f) - 100_000) < 20_000:
+            print(f"  100k faces: total / goal (500 ms): {total / 500.0:.2f}", flush=True)
     return 0
 
 
