@@ -71,6 +71,15 @@ def roughness_to_ns(roughness: float) -> float:
     return float(1000.0 * (1.0 - np.clip(roughness, 0.0, 1.0)) ** 2)
 
 
+def _read_text(path: str, what: str) -> str:
+    """The text of ``path``; an ObjectFolderError naming the file when it cannot be read."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            return f.read()
+    except OSError as e:
+        raise ObjectFolderError(path, f"cannot read the {what} ({e.strerror})") from None
+
+
 def read_mtl(path, root=None) -> dict:
     """Materials of an ``.mtl`` file: ``{name: Material}`` in file order.
 
@@ -78,11 +87,7 @@ def read_mtl(path, root=None) -> dict:
     that does not exist is dropped with a warning (the material keeps its diffuse colour)."""
     path = os.fspath(path)
     root = os.path.dirname(path) if root is None else os.fspath(root)
-    try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            text = f.read()
-    except OSError as e:
-        raise ObjectFolderError(path, f"cannot read the material file ({e.strerror})") from None
+    text = _read_text(path, "material file")
     materials: dict = {}
     cur = None
     for n, line in enumerate(text.splitlines(), 1):
@@ -244,11 +249,7 @@ def read_obj(path, root=None) -> Mesh:
     for object-folder meshes). Raises ObjectFolderError naming the file when it cannot be read."""
     path = os.fspath(path)
     root = os.path.dirname(path) if root is None else os.fspath(root)
-    try:
-        with open(path, encoding="utf-8", errors="replace") as f:
-            text = f.read()
-    except OSError as e:
-        raise ObjectFolderError(path, f"cannot read the mesh file ({e.strerror})") from None
+    text = _read_text(path, "mesh file")
     if "\t" in text or "\r" in text:
         text = text.replace("\t", " ").replace("\r\n", "\n").replace("\r", "\n")
     text = "\n" + text
