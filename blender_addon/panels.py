@@ -12,6 +12,16 @@ class _Panel:
     bl_category = "Articulation"
 
 
+class _ResultPanel(_Panel):
+    """A sub-panel of the transfer panel, shown once the active object holds a result."""
+
+    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
+
+    @classmethod
+    def poll(cls, context):
+        return apply.result_body(context.active_object) is not None
+
+
 class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
     bl_label = "Transfer Articulation"
 
@@ -57,13 +67,8 @@ def _image(path):
     return None
 
 
-class VIEW3D_PT_ca2t_result(_Panel, bpy.types.Panel):
+class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
     bl_label = "Prediction"
-    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
-
-    @classmethod
-    def poll(cls, context):
-        return apply.result_body(context.active_object) is not None
 
     def draw(self, context):
         layout = self.layout
@@ -80,13 +85,8 @@ class VIEW3D_PT_ca2t_result(_Panel, bpy.types.Panel):
         col.operator("object.ca2t_revert", icon="UNLINKED")
 
 
-class VIEW3D_PT_ca2t_parts(_Panel, bpy.types.Panel):
+class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):
     bl_label = "Candidate Parts"
-    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
-
-    @classmethod
-    def poll(cls, context):
-        return apply.result_body(context.active_object) is not None
 
     def draw(self, context):
         r = apply.result_body(context.active_object).ca2t
@@ -100,14 +100,9 @@ class VIEW3D_PT_ca2t_parts(_Panel, bpy.types.Panel):
             row.label(text=f"p = {item.probability:.2f}")
 
 
-class VIEW3D_PT_ca2t_camera(_Panel, bpy.types.Panel):
+class VIEW3D_PT_ca2t_camera(_ResultPanel, bpy.types.Panel):
     bl_label = "Camera"
-    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
     bl_options = {"DEFAULT_CLOSED"}
-
-    @classmethod
-    def poll(cls, context):
-        return apply.result_body(context.active_object) is not None
 
     def draw(self, context):
         r = apply.result_body(context.active_object).ca2t
@@ -117,13 +112,8 @@ class VIEW3D_PT_ca2t_camera(_Panel, bpy.types.Panel):
         self.layout.operator("object.ca2t_match_camera", icon="CAMERA_DATA")
 
 
-class VIEW3D_PT_ca2t_export(_Panel, bpy.types.Panel):
+class VIEW3D_PT_ca2t_export(_ResultPanel, bpy.types.Panel):
     bl_label = "Export"
-    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
-
-    @classmethod
-    def poll(cls, context):
-        return apply.result_body(context.active_object) is not None
 
     def draw(self, context):
         row = self.layout.row(align=True)
