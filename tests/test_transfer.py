@@ -80,7 +80,7 @@ def test_cli_writes_consistent_glb_json_and_urdf(inputs, tmp_path):
 def test_other_mesh_formats_import_in_the_canonical_frame(inputs, tmp_path, suffix):
     import trimesh
 
-    from ca2t_core.transfer import transfer
+    from ca2t_headless.transfer import transfer
     mesh = inputs["mesh"]
     # glTF is Y-up like OBJ; PLY and STL are read as they are (+Z up).
     verts = canonical_to_partnet(mesh.vertices) if suffix == ".glb" else mesh.vertices
@@ -97,7 +97,7 @@ def test_other_mesh_formats_import_in_the_canonical_frame(inputs, tmp_path, suff
 
 def test_bad_inputs_have_messages(inputs, tmp_path):
     from ca2t_core.errors import InputError
-    from ca2t_core.transfer import transfer
+    from ca2t_headless.transfer import transfer
     photo, obj, ck = inputs["photo"], inputs["obj"], inputs["checkpoint"]
     cases = [
         ((tmp_path / "none.obj", photo, tmp_path / "o.glb"), {}, "does not exist"),

@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import InputError
+from ca2t_core.errors import InputError
 
 ADDON = "blender_addon"
 MESH_SUFFIXES = (".obj", ".glb", ".gltf", ".ply", ".stl")
@@ -71,11 +71,11 @@ def _import_bpy():
 
 
 def enable_addon(bpy):
-    """Enable the add-on from this checkout (``blender_addon`` next to ``ca2t_core``)."""
+    """Enable the add-on from this checkout (``blender_addon`` next to this package)."""
     import addon_utils
     root = str(Path(__file__).resolve().parent.parent)
     if not (Path(root) / ADDON / "__init__.py").is_file():
-        raise InputError(f"the add-on sources ({ADDON}/) are not next to ca2t_core in {root}; run "
+        raise InputError(f"the add-on sources ({ADDON}/) are not next to ca2t_headless in {root}; run "
                          "ca2t transfer from a checkout of the project")
     if root not in sys.path:
         sys.path.insert(0, root)
