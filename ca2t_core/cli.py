@@ -15,7 +15,7 @@ import importlib
 import sys
 from pathlib import Path
 
-from .errors import CA2TError
+from .errors import CA2TError, InputError
 
 COMMANDS = {
     "generate": ("ca2t_core.procedural.command", "write procedural articulated objects"),
@@ -35,6 +35,41 @@ def _import_command(module: str):
         # An installed ``ca2t`` maps only ca2t_core; the Blender side is found in the checkout.
         sys.path.append(str(CHECKOUT))
     return importlib.import_module(module)
+
+
+# Numbers that make no sense are refused with the reason before any work, never clamped:
+# option dest -> (accepts the parsed value, what it must be). Every command with the option.
+def _finite(v) -> bool:
+    return v == v and v not in (float("inf"), float("-inf"))
+
+
+NUMBER_RULES = {
+    "count": (lambda v: v >= 1, "at least 1"),
+    "per_object": (lambda v: v is None or v >= 1, "at least 1"),
+    "resolution": (lambda v: 16 <= v <= 4096, "an image side from 16 to 4096 pixels"),
+    "samples": (lambda v: v >= 1, "at least 1 sample per pixel"),
+    "magnitude_range": (lambda v: all(map(_finite, v)) and 0.0 <= v[0] <= v[1] <= 1.0,
+                        "two shares of the joint range, 0 <= LOW <= HIGH <= 1"),
+    "joint_swap": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a share from 0 to 1"),
+    "joint_share": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a share from 0 to 1"),
+    "jobs": (lambda v: v >= 1, "at least 1"),
+    "objects_per_process": (lambda v: v >= 1, "at least 1"),
+    "max_samples": (lambda v: v is None or v >= 1, "at least 1 (leave it out for every sample)"),
+    "max_steps": (lambda v: v is None or v >= 1, "at least 1"),
+    "epochs": (lambda v: v is None or v >= 1, "at least 1"),
+    "time_budget": (lambda v: v is None or (_finite(v) and v > 0), "a positive number of minutes"),
+    "workers": (lambda v: v >= 0, "0 or more"),
+    "start": (lambda v: v >= 0, "0 or more"),
+}
+
+
+def check_numbers(args) -> None:
+    """Raise ``InputError`` naming the first option whose value breaks its rule."""
+    for dest, (ok, what) in NUMBER_RULES.items():
+        if dest in vars(args) and not ok(getattr(args, dest)):
+            value = getattr(args, dest)
+            shown = " ".join(map(str, value)) if isinstance(value, (list, tuple)) else value
+            raise InputError(f"--{dest.replace('_', '-')} {shown}: must be {what}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,9 +95,14 @@ def main(argv=None) -> int:
         print(f"ca2t {args.command}: not available in this build ({args._missing} missing)", file=sys.stderr)
         return 2
     try:
+        check_numbers(args)
         return int(args._run(args) or 0)
     except CA2TError as exc:
         print(f"ca2t {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a full disk, a read-only folder: one line, not a traceback
+        print(f"ca2t {args.command}: error: {exc.strerror or exc}"
+              + (f": {exc.filename}" if exc.filename else ""), file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"ca2t {args.command}: interrupted", file=sys.stderr)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import posixpath
+import math
 import re
 import warnings
 
@@ -376,3 +377,39 @@ def write_obj(path, mesh: Mesh, mtl_name: str = None) -> None:
                 inter = np.stack([faces[a:b], uv_idx[a:b]], axis=2).ravel()
                 out.append(("f %d/%d %d/%d %d/%d\n" * (b - a)) % tuple(inter))
     _write_text(path, "".join(out))
+
+
+def check_obj_numbers(path) -> None:
+    """Raise ``ObjectFolderError(path, "line N: ...")`` at the first vertex with a NaN or an
+    infinite coordinate, or the first face corner whose vertex index is 0 or names a vertex that
+    does not exist (negative indices count back from the vertices defined so far).
+
+    Blender's OBJ importer reads such a vertex as (0, 0, 0) and drops such a face, which shifts
+    every later face index; this check runs before it. One pass over the text, line by line.
+    """
+    text = _read_text(str(path), "mesh file")
+    count, late = 0, (0, 0)   # late: (line, index) of the highest forward reference
+    for n, line in enumerate(text.splitlines(), 1):
+        if line.startswith("v "):
+            count += 1
+            try:
+                xyz = [float(a) for a in line.split()[1:4]]
+            except ValueError:
+                raise ObjectFolderError(path, f"line {n}: cannot parse {line.strip()!r}") from None
+            if len(xyz) < 3 or not all(math.isfinite(a) for a in xyz):
+                raise ObjectFolderError(path, f"line {n}: vertex {count} is {line.strip()!r}; every "
+                                              "vertex needs three finite coordinates")
+        elif line.startswith(("f ", "l ")):
+            for corner in line.split()[1:]:
+                try:
+                    i = int(corner.split("/", 1)[0])
+                except ValueError:
+                    raise ObjectFolderError(path, f"line {n}: cannot parse {line.strip()!r}") from None
+                if i == 0 or -i > count:
+                    raise ObjectFolderError(path, f"line {n}: face corner {corner!r} names no vertex "
+                                                  "(OBJ vertex indices start at 1)")
+                if i > count and i > late[1]:
+                    late = (n, i)
+    if late[1] > count:
+        raise ObjectFolderError(path, f"line {late[0]}: a face names vertex {late[1]}, but the file "
+                                      f"has {count} vertices")
