@@ -22,15 +22,17 @@ if os.path.isdir(_VENDOR) and _VENDOR not in sys.path:
 
 import bpy  # noqa: E402
 
-from . import operators, panels, preferences, properties  # noqa: E402
+from . import joint_operators, operators, panels, preferences, properties  # noqa: E402
 
-_classes = (*properties.classes, *preferences.classes, *operators.classes, *panels.classes)
+_classes = (*properties.classes, *preferences.classes, *operators.classes, *panels.classes,
+            *joint_operators.classes, *joint_operators.panel_classes)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)
 
 
 def _menu_export(self, context):
     self.layout.operator("export_scene.ca2t_gltf", text="CA2T Articulated (.glb)")
     self.layout.operator("export_scene.ca2t_urdf", text="CA2T Articulated (URDF)")
+    self.layout.operator("export_scene.ca2t_mjcf", text="CA2T Articulated (MJCF)")
 
 
 def register():

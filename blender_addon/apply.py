@@ -367,6 +367,8 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
             obj.ca2t.role = role
             obj.ca2t.body = body
     rekey(body, context.scene)
+    from . import joints
+    joints.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
     return part
 
 
@@ -478,8 +480,9 @@ def revert(body) -> None:
     r = body.ca2t
     if r.role != "BODY":
         return
-    for obj in (r.part, r.arrow):
-        if obj is None:
+    objects = [r.part, r.arrow] + [o for j in r.joints for o in (j.part, j.arrow)]
+    for obj in dict.fromkeys(o for o in objects if o is not None):  # every joint's, once each
+        if obj.name not in bpy.data.objects:
             continue
         data = obj.data
         action = obj.animation_data.action if obj.animation_data else None
@@ -505,6 +508,8 @@ def revert(body) -> None:
         r.hidden_modifiers = ""
         r.parts.clear()
         r.prediction_json = ""
+        r.joints.clear()
+        r.loaded_joint = r.active_joint = 0
 
 
 def resplit(context, body, moving) -> bpy.types.Object:

@@ -1,9 +1,12 @@
-"""Exports of a transfer result: animated glTF binary and a URDF folder.
+"""Exports of a transfer result: animated glTF binary, a URDF folder and an MJCF folder.
 
-glTF: Blender's own exporter on the body and its part (not the arrow or the camera), animation
-sampled every frame so the file plays the same motion as the keys. URDF: the body and the part at
-rest as an ``ArticulatedObject`` with the predicted joint (``articulation_plan.articulated_result``),
-written by the project's PartNet-Mobility writer so the project's loader reads it back.
+glTF: Blender's own exporter on the body and every joint's part (not the arrows or the camera),
+animation sampled every frame so the file plays the same motion as the keys; each part has its own
+action, so the file holds one named animation per joint. URDF and MJCF: the body and the parts at
+rest as an ``ArticulatedObject`` with one joint per part (``articulation_plan.articulated_joints``),
+limits from rest to the predicted magnitude (not the animation's Amount), written by
+``ca2t_core.urdf_export`` (Blender's frame by default, or the PartNet-Mobility layout the project's
+loader reads) and ``ca2t_core.mjcf_export``.
 """
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ from ca2t_core import articulation_plan as plan
 from ca2t_core.articulated import Material, Mesh
 from ca2t_core.errors import InputError
 
-from . import apply
+from . import apply, joints
 
 
 def export_gltf(context, body, path: str) -> str:
@@ -32,9 +35,10 @@ def export_gltf(context, body, path: str) -> str:
     selected = [o for o in context.selected_objects]
     active = view_layer.objects.active
     frame = context.scene.frame_current
+    exported = [body, *joints.parts(body)]
     for o in selected:
         o.select_set(False)
-    for o in (body, r.part):
+    for o in exported:
         o.select_set(True)
     view_layer.objects.active = body
     try:
@@ -43,7 +47,7 @@ def export_gltf(context, body, path: str) -> str:
                                   export_animations=True, export_force_sampling=True,
                                   export_apply=False, export_cameras=False, export_lights=False)
     finally:
-        for o in (body, r.part):
+        for o in exported:
             o.select_set(False)
         for o in selected:
             if o.name in view_layer.objects:
@@ -104,34 +108,56 @@ def core_mesh(obj, matrix: np.ndarray) -> Mesh:
 
 
 def result_object(body):
-    """The transfer result of ``body`` as an ``ArticulatedObject`` at rest, in the frame the motion
-    is stored in (the world at transfer time), joint limits from the keyed range."""
+    """The transfer result of ``body`` as an ``ArticulatedObject`` at rest, one joint per part, in
+    the frame the first joint is stored in (the world when Transfer ran), joint limits from rest to
+    each predicted (or edited) magnitude."""
+    from ca2t_core.motion import MotionParams
     r = body.ca2t
     if r.part is None:
         raise InputError("nothing to export: run Transfer Articulation first")
-    part = r.part
-    # Parent space of the part = world at transfer time; the body's mesh in that frame is
+    records = joints.joint_records(body)
+    # A joint's parent space = the world when it was added; the body's mesh in the first one's is
     # parent_space @ body local, i.e. inverse(matrix_parent_inverse) @ local.
-    parent_space = np.linalg.inv(np.array(part.matrix_parent_inverse, dtype=np.float64))
-    rest = np.eye(4)
-    rest[:3, 3] = np.array(r.pivot)  # the part at rest: its mesh is relative to the pivot
-    motion = apply.current_motion(body)
-    lower, upper = plan.joint_limits(motion.magnitude, apply.keyframe_settings(bpy.context.scene))
-    return plan.articulated_result(body.name, core_mesh(body, parent_space), core_mesh(part, rest),
-                                   motion, lower, upper)
+    first = np.linalg.inv(np.array(records[0].part.matrix_parent_inverse, dtype=np.float64))
+    parts = []
+    for j in records:
+        to_first = np.linalg.inv(first) @ np.linalg.inv(np.array(j.part.matrix_parent_inverse))
+        rest = np.eye(4)
+        rest[:3, 3] = np.array(j.pivot)  # the part at rest: its mesh is relative to the pivot
+        axis = np.array(j.axis, dtype=np.float64)
+        if np.linalg.norm(axis) < 1e-9:
+            axis = np.array([0.0, 0.0, 1.0])
+        motion = plan.motion_in_frame(MotionParams(j.motion_type, axis, np.array(j.pivot),
+                                                   j.magnitude), to_first)
+        parts.append((core_mesh(j.part, to_first @ rest), motion,
+                      *plan.predicted_limits(motion.magnitude)))
+    return plan.articulated_joints(body.name, core_mesh(body, first), parts)
 
 
-def export_urdf(context, body, folder: str, overwrite: bool = False) -> str:
-    """Write the result as a PartNet-Mobility folder (``mobility.urdf``, one mesh per link) at
-    ``folder``; ``overwrite`` replaces an existing folder. Returns the folder."""
-    from ca2t_core.partnet import write_object
+def export_urdf(context, body, folder: str, overwrite: bool = False, frame: str = "blender") -> str:
+    """Write the result as a URDF folder at ``folder`` (``frame``: ``"blender"``, model.urdf in
+    Blender's frame, or ``"partnet"``, the PartNet-Mobility layout); ``overwrite`` replaces an
+    existing folder. Returns the folder."""
+    from ca2t_core.urdf_export import write_urdf
     folder = bpy.path.abspath(folder)
-    write_object(result_object(body), folder, overwrite=overwrite)
+    write_urdf(result_object(body), folder, frame=frame, overwrite=overwrite)
     return folder
 
 
-def urdf_folder_in(directory: str, body) -> tuple:
+def export_mjcf(context, body, folder: str, overwrite: bool = False) -> str:
+    """Write the result as an MJCF folder (``model.xml``, ``meshes/``) at ``folder``."""
+    from ca2t_core.mjcf_export import write_mjcf
+    folder = bpy.path.abspath(folder)
+    write_mjcf(result_object(body), folder, overwrite=overwrite)
+    return folder
+
+
+EXPORT_FILES = {"urdf": ("model.urdf", "mobility.urdf"), "mjcf": ("model.xml",)}
+
+
+def urdf_folder_in(directory: str, body, kind: str = "urdf") -> tuple:
     """``(folder, overwrite)`` for an export picked in a file browser: a sub-folder named after
-    the object, replaced only when it holds an earlier export (never a folder of other files)."""
-    folder = os.path.join(bpy.path.abspath(directory), bpy.path.clean_name(body.name) + "_urdf")
-    return folder, os.path.isfile(os.path.join(folder, "mobility.urdf"))
+    the object (``<object>_urdf``, ``<object>_mjcf``), replaced only when it holds an earlier
+    export (never a folder of other files)."""
+    folder = os.path.join(bpy.path.abspath(directory), bpy.path.clean_name(body.name) + f"_{kind}")
+    return folder, any(os.path.isfile(os.path.join(folder, f)) for f in EXPORT_FILES[kind])

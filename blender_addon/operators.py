@@ -292,6 +292,10 @@ class OBJECT_OT_ca2t_toggle_part(_ResultOperator, bpy.types.Operator):
 
     def execute(self, context):
         body = self.body(context)
+        if len(body.ca2t.joints) > 1:
+            self.report({"ERROR"}, "Toggle Part works on a result with one joint; Revert and "
+                                   "transfer again to choose other parts")
+            return {"CANCELLED"}
         moving = [item.moving for item in body.ca2t.parts]
         if self.index >= len(moving):
             self.report({"ERROR"}, f"there is no candidate part {self.index}")
@@ -345,14 +349,18 @@ class EXPORT_SCENE_OT_ca2t_gltf(_ResultOperator, bpy.types.Operator, ExportHelpe
 
 
 class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
-    """Export the result as a URDF folder <object>_urdf in the chosen folder (PartNet-Mobility
-    layout: mobility.urdf and one mesh per link) with the predicted joint, its limits from the
-    keyed range"""
+    """Export the result as a URDF folder <object>_urdf in the chosen folder with every joint,
+    limits from rest to the predicted magnitude, inertials and effort/velocity limits"""
 
     bl_idname = "export_scene.ca2t_urdf"
     bl_label = "Export URDF"
 
     directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    frame: bpy.props.EnumProperty(
+        name="Frame", default="blender",
+        items=[("blender", "Blender", "model.urdf in Blender's frame: +Z up, front -Y"),
+               ("partnet", "PartNet-Mobility", "mobility.urdf in the PartNet-Mobility layout "
+                                              "(Y-up meshes; the URDF world is turned 90 degrees)")])
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -365,7 +373,7 @@ class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
         try:
             body = self.body(context)
             folder, overwrite = export.urdf_folder_in(self.directory, body)
-            folder = export.export_urdf(context, body, folder, overwrite=overwrite)
+            folder = export.export_urdf(context, body, folder, overwrite=overwrite, frame=self.frame)
         except (CA2TError, OSError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -58,6 +58,36 @@ class CA2T_PartProbability(bpy.types.PropertyGroup):
     faces: IntProperty(name="Faces")
 
 
+def _switch_joint(self, context):
+    """Picking another joint in the list loads it into the fields the panel edits."""
+    if apply.updates_suspended() or self.role != "BODY":
+        return
+    from . import joints
+    joints.load_joint(self.id_data, self.active_joint, context.scene)
+
+
+class CA2T_Joint(bpy.types.PropertyGroup):
+    """One joint of a body with several (``joints.py``): the per-joint fields of CA2T_Result."""
+
+    part: PointerProperty(type=bpy.types.Object, name="Part")
+    arrow: PointerProperty(type=bpy.types.Object, name="Axis arrow")
+    mesh_pivot: FloatVectorProperty(size=3, subtype="TRANSLATION")
+    motion_type: StringProperty(name="Type", default="revolute")
+    axis: FloatVectorProperty(name="Axis", size=3, default=(0.0, 0.0, 1.0))
+    pivot: FloatVectorProperty(name="Pivot", size=3, subtype="TRANSLATION")
+    magnitude: FloatProperty(name="Magnitude")
+    image_path: StringProperty(name="Image", subtype="FILE_PATH")
+    prediction_json: StringProperty()
+    azimuth: FloatProperty()
+    elevation: FloatProperty()
+    inplane: FloatProperty()
+    fov: FloatProperty(default=40.0)
+    cam_distance: FloatProperty(default=2.0)
+    norm_center: FloatVectorProperty(size=3)
+    norm_scale: FloatProperty(default=1.0)
+    parts: CollectionProperty(type=CA2T_PartProbability)
+
+
 def _get_angle(self):
     return self.magnitude
 
@@ -114,6 +144,11 @@ class CA2T_Result(bpy.types.PropertyGroup):
     parts: CollectionProperty(type=CA2T_PartProbability)
     image_path: StringProperty(name="Image", subtype="FILE_PATH")
     prediction_json: StringProperty(description="The prediction as the predictor returned it")
+    # Several joints: one record each; the fields above hold joint ``loaded_joint`` (joints.py).
+    joints: CollectionProperty(type=CA2T_Joint)
+    active_joint: IntProperty(name="Joint", min=0, update=_switch_joint,
+                              description="The joint the panel shows and edits")
+    loaded_joint: IntProperty(description="The joint the fields above hold (internal)")
 
 
 class CA2T_SceneSettings(bpy.types.PropertyGroup):
@@ -132,7 +167,7 @@ class CA2T_SceneSettings(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the point sampling")
 
 
-classes = (CA2T_PartProbability, CA2T_Result, CA2T_SceneSettings)
+classes = (CA2T_PartProbability, CA2T_Joint, CA2T_Result, CA2T_SceneSettings)
 
 
 def register_properties():

@@ -267,6 +267,28 @@ def joint_limits(magnitude: float, settings: KeyframeSettings) -> tuple:
     return float(min(values)), float(max(values))
 
 
+def predicted_limits(magnitude: float) -> tuple:
+    """(lower, upper) of a joint whose full motion is the prediction: from rest (0) to the
+    predicted ``magnitude``, whatever the animation's Amount or loop (the exports' limits)."""
+    return float(min(0.0, magnitude)), float(max(0.0, magnitude))
+
+
+def articulated_joints(name: str, body: Mesh, parts: list, category: str = "transferred"):
+    """The body and its moving parts as an ``ArticulatedObject``, one joint per part.
+
+    ``parts``: ``[(mesh, motion, lower, upper)]``, meshes at rest and motions in the body's frame
+    (the magnitude is not used: the limits carry the range). Links ``link_0`` (the body, the root),
+    ``link_1``...; joints ``joint_1``..., each part hanging from the body."""
+    links = [Link("link_0", body, None, "body")]
+    joints = []
+    for k, (mesh, motion, lower, upper) in enumerate(parts, start=1):
+        kind = "revolute" if motion.type == REVOLUTE else "prismatic"
+        links.append(Link(f"link_{k}", mesh, "link_0", "part"))
+        joints.append(Joint(f"joint_{k}", kind, "link_0", f"link_{k}", motion.axis.copy(),
+                            motion.origin.copy(), float(lower), float(upper)))
+    return ArticulatedObject(name, category, links, joints, meta={"model_cat": category})
+
+
 def articulated_result(name: str, body: Mesh, part: Mesh, motion: MotionParams, lower: float,
                        upper: float, category: str = "transferred", label: str = "part"):
     """The body and the moving part as an ``ArticulatedObject`` with one predicted joint.

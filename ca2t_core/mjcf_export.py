@@ -30,6 +30,7 @@ from .urdf_export import _num, _translation, _vec, _xml, link_frames
 MJCF_NAME = "model.xml"
 MESH_DIR = "meshes"
 DAMPING = 1.0   # N m s/rad or N s/m
+MIN_RANGE = 1e-6  # rad or m
 
 
 def write_mjcf(obj: ArticulatedObject, folder, overwrite: bool = False,
@@ -91,7 +92,9 @@ def _mjcf(obj: ArticulatedObject, tmp: Path, density: float) -> str:
             kind = "slide" if j.type == "prismatic" else "hinge"
             jpos = np.asarray(j.origin, np.float64) - frames[link.name]
             limited = j.type != "continuous"
-            rng = f' range="{_num(j.lower)} {_num(j.upper)}"' if limited else ""
+            # MuJoCo needs lower < upper; a joint predicted not to move keeps a hair of range.
+            upper = max(float(j.upper), float(j.lower) + MIN_RANGE)
+            rng = f' range="{_num(j.lower)} {_num(upper)}"' if limited else ""
             lines.append(f'{ind}\t<joint name="{_xml(j.name)}" type="{kind}" pos="{_vec(jpos)}" '
                          f'axis="{_vec(np.asarray(j.axis) / np.linalg.norm(j.axis))}" '
                          f'limited="{str(limited).lower()}"{rng} damping="{_num(DAMPING)}"/>')

@@ -174,3 +174,12 @@ def same_point_sets(a, b, atol: float) -> bool:
     a, b = np.asarray(a, float), np.asarray(b, float)
     d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
     return bool(d.min(1).max() <= atol and d.min(0).max() <= atol)
+
+
+def part_world_vertices(part, frame: int) -> np.ndarray:
+    """(V, 3) world vertices of ``part`` at ``frame`` (the keys evaluated by Blender)."""
+    import bpy
+    bpy.context.scene.frame_set(int(frame))
+    m = np.array(part.matrix_world)
+    co = np.array([v.co for v in part.data.vertices], dtype=np.float64)
+    return co @ m[:3, :3].T + m[:3, 3]

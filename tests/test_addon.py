@@ -413,18 +413,19 @@ def test_urdf_export_reads_back_with_the_same_joint(scene, files, tmp_path):
     obj = _cabinet_object()
     _transfer()
     r = obj.ca2t
-    scene.ca2t.extrapolate = 1.2
-    assert bpy.ops.export_scene.ca2t_urdf(directory=str(tmp_path)) == {"FINISHED"}
-    assert bpy.ops.export_scene.ca2t_urdf(directory=str(tmp_path)) == {"FINISHED"}  # replaces it
+    scene.ca2t.extrapolate = 1.2  # the animation's Amount: the limits stay the predicted range
+    assert bpy.ops.export_scene.ca2t_urdf(directory=str(tmp_path), frame="partnet") == {"FINISHED"}
+    assert bpy.ops.export_scene.ca2t_urdf(directory=str(tmp_path), frame="partnet") == {"FINISHED"}  # replaces it
     back = load_object(tmp_path / "cabinet_urdf")
     (joint,) = back.joints
     assert joint.type == r.motion_type
     np.testing.assert_allclose(joint.axis, np.array(r.axis) / np.linalg.norm(r.axis), atol=1e-6)
-    assert (joint.lower, joint.upper) == (pytest.approx(0.0), pytest.approx(1.2 * r.magnitude, rel=1e-6))
+    assert (joint.lower, joint.upper) == (pytest.approx(0.0), pytest.approx(r.magnitude, rel=1e-6))
     rest = _part_world_vertices(r.part, 1)
     part_mesh = back.link(joint.child).mesh
     assert S.same_point_sets(part_mesh.vertices, rest, atol=1e-5)
     moved = apply_motion(part_mesh.vertices, joint.motion(joint.upper))
+    scene.ca2t.extrapolate = 1.0  # at Amount 1 the moved frame is the predicted motion
     assert S.same_point_sets(moved, _part_world_vertices(r.part, 48), atol=1e-4)
 
 
