@@ -160,24 +160,15 @@ def join_candidates(context, objects, active) -> bpy.types.Object:
 
 
 def load_image_array(path: str) -> np.ndarray:
-    """(H, W, 3) uint8 RGB of an image file, read by Blender (no Pillow needed in Blender)."""
+    """(S, S, 3) uint8 RGB of the reference photo through the project's one image loader
+    (``ca2t_core.image_io.load_photo``: EXIF orientation, transparency on grey, 16-bit as
+    display values, padded to a square). Blender's own loader is not used: it ignores EXIF and
+    reads 16-bit files as linear floats."""
+    from ca2t_core.image_io import load_photo
     path = bpy.path.abspath(path or "")
     if not path:
         raise InputError("no reference image: pick the photo of the object with its part moved")
-    unreadable = InputError(f"cannot read the reference image '{path}': choose an existing PNG "
-                            "or JPEG photo of the object with its part moved")
-    try:
-        image = bpy.data.images.load(path, check_existing=True)
-    except RuntimeError:
-        raise unreadable from None
-    w, h = image.size  # a file Blender cannot decode loads lazily and has size 0
-    if w == 0 or h == 0 or image.channels == 0:
-        bpy.data.images.remove(image)
-        raise unreadable
-    px = np.empty(w * h * 4, np.float32)
-    image.pixels.foreach_get(px)
-    rgba = px.reshape(h, w, 4)[::-1]  # Blender stores rows bottom-up; 8-bit files as stored
-    return np.clip(np.round(rgba[..., :3] * 255.0), 0, 255).astype(np.uint8)
+    return load_photo(path)
 
 
 # ---- splitting -------------------------------------------------------------------------------

@@ -1,0 +1,92 @@
+"""The one image loader (``ca2t_core.image_io``), as the add-on reads a user's photo: EXIF
+orientation applied, transparency on grey (not black), 16-bit PNGs as display values, a wide
+photo padded around the object (not centre-cropped), tiny images refused with the reason."""
+import struct
+import zlib
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from ca2t_core import image_io
+from ca2t_core.errors import InputError
+
+
+def _png16(path, rgb16: np.ndarray) -> None:
+    """A 16-bit-per-channel RGB PNG (Pillow cannot write one)."""
+    h, w, _ = rgb16.shape
+    raw = b"".join(b"\0" + rgb16[y].astype(">u2").tobytes() for y in range(h))
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    Path = __import__("pathlib").Path
+    Path(path).write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 16, 2, 0, 0, 0))
+                           + chunk(b"IDAT", zlib.compress(raw)) + chunk(b"IEND", b""))
+
+
+def _blender_loader():
+    bpy = pytest.importorskip("bpy")
+    import addon_support as S
+    S.fresh_blender()
+    from blender_addon import apply
+    return apply.load_image_array
+
+
+def test_exif_orientation_is_applied(tmp_path):
+    a = np.zeros((40, 80, 3), np.uint8)
+    a[:, :40] = (255, 0, 0)  # left half red, stored landscape
+    im = Image.fromarray(a)
+    exif = im.getexif()
+    exif[0x0112] = 6  # "rotate 90 CW to view": the viewer sees it portrait, red on top
+    im.save(tmp_path / "p.jpg", exif=exif, quality=95)
+    rgb = image_io.read_image(tmp_path / "p.jpg")
+    assert rgb.shape == (80, 40, 3)
+    assert rgb[:30, :, 0].mean() > 200 and rgb[50:, :, 0].mean() < 60
+
+
+def test_transparent_pixels_become_grey_not_black(tmp_path):
+    a = np.zeros((64, 64, 4), np.uint8)
+    a[16:48, 16:48] = (200, 30, 30, 255)  # an opaque red square on full transparency
+    Image.fromarray(a, "RGBA").save(tmp_path / "cut.png")
+    for load in (image_io.read_image, _blender_loader()):
+        rgb = load(str(tmp_path / "cut.png"))
+        np.testing.assert_array_equal(rgb[0, 0], image_io.BACKGROUND)
+        np.testing.assert_array_equal(rgb[32, 32], (200, 30, 30))
+
+
+def test_16_bit_png_reads_as_its_8_bit_display_values(tmp_path):
+    rng = np.random.default_rng(0)
+    rgb8 = rng.integers(0, 256, (48, 48, 3)).astype(np.uint8)
+    _png16(tmp_path / "deep.png", rgb8.astype(np.uint16) * 257)
+    for load in (image_io.read_image, _blender_loader()):
+        got = load(str(tmp_path / "deep.png"))
+        assert abs(float(got.mean()) - float(rgb8.mean())) < 1.0  # not darkened
+        assert np.abs(got.astype(int) - rgb8).max() <= 1
+    grey = (rng.integers(0, 256, (48, 48)).astype(np.uint16) * 257)
+    Image.fromarray(grey.astype(np.uint16)).save(tmp_path / "grey16.png")
+    got = image_io.read_image(tmp_path / "grey16.png")
+    assert np.abs(got[..., 0].astype(int) - grey // 257).max() <= 1
+
+
+def test_wide_photo_is_padded_around_the_object_not_cropped(tmp_path):
+    a = np.full((320, 960, 3), 255, np.uint8)
+    a[100:220, 20:140] = (0, 0, 255)  # the object, at the far left
+    Image.fromarray(a).save(tmp_path / "wide.png")
+    for load in (image_io.load_photo, _blender_loader()):
+        sq = load(str(tmp_path / "wide.png"))
+        assert sq.shape == (960, 960, 3)
+        blue = (sq[..., 2] == 255) & (sq[..., 0] == 0)
+        assert blue.sum() == 120 * 120  # all of the object is still there
+        np.testing.assert_array_equal(sq[0, 0], image_io.BACKGROUND)  # padding, neutral grey
+        np.testing.assert_array_equal(sq[320:640], a)  # the photo itself, untouched, centred
+
+
+def test_tiny_and_broken_images_are_refused_with_the_reason(tmp_path):
+    Image.fromarray(np.zeros((20, 200, 3), np.uint8)).save(tmp_path / "tiny.png")
+    with pytest.raises(InputError, match="200x20 pixels; the network needs at least 32"):
+        image_io.load_photo(tmp_path / "tiny.png")
+    (tmp_path / "text.png").write_text("hello")
+    with pytest.raises(InputError, match="cannot read the reference image"):
+        image_io.load_photo(tmp_path / "text.png")
+    with pytest.raises(InputError, match="does not exist"):
+        image_io.load_photo(tmp_path / "none.png")
