@@ -113,13 +113,60 @@ class SourceMesh:
     n_polygons: int
 
 
-def read_source(obj: bpy.types.Object, depsgraph) -> SourceMesh:
-    """Bake ``obj``'s evaluated mesh (modifiers, shape keys) and read it as arrays."""
-    if obj is None or obj.type != "MESH":
-        raise InputError("select a mesh object (the object at rest) and make it active")
+def _bake(obj, depsgraph) -> bpy.types.Mesh:
+    """A new Mesh: ``obj``'s evaluated mesh (modifiers, shape keys) in its object space."""
     evaluated = obj.evaluated_get(depsgraph)
     mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
     mesh.name = obj.data.name + ".ca2t_baked"
+    return mesh
+
+
+def _bake_joined(context, obj, others, depsgraph) -> bpy.types.Mesh:
+    """``obj``'s and ``others``' evaluated meshes joined into one new Mesh in ``obj``'s object
+    space, each object's faces tagged with its index (FACE attribute ``CANDIDATE_ATTRIBUTE``).
+
+    Copies are joined, never the user's objects: their meshes, modifiers, parents and children
+    stay as they are, so a failed transfer leaves the scene as it was."""
+    temps, meshes, joined = [], [], None
+    try:
+        for i, o in enumerate([obj, *others]):
+            mesh = _bake(o, depsgraph)
+            meshes.append(mesh)
+            attr = mesh.attributes.new(CANDIDATE_ATTRIBUTE, "INT", "FACE")
+            attr.data.foreach_set("value", np.full(len(mesh.polygons), i, np.int32))
+            temp = bpy.data.objects.new(o.name + ".ca2t_candidate", mesh)
+            temp.matrix_world = o.matrix_world
+            context.scene.collection.objects.link(temp)
+            temps.append(temp)
+        context.view_layer.update()
+        with context.temp_override(active_object=temps[0], selected_editable_objects=temps,
+                                   selected_objects=temps, object=temps[0]):
+            bpy.ops.object.join()
+        joined = temps[0].data
+    finally:
+        for temp in temps:  # the join removed all but the first; the first goes now
+            if _alive(temp):
+                bpy.data.objects.remove(temp)
+        for mesh in meshes:
+            if _alive(mesh) and mesh != joined and mesh.users == 0:
+                bpy.data.meshes.remove(mesh)
+    return joined
+
+
+def _alive(datablock) -> bool:
+    try:
+        datablock.name
+    except ReferenceError:
+        return False
+    return True
+
+
+def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> SourceMesh:
+    """Bake ``obj``'s evaluated mesh (modifiers, shape keys) and read it as arrays; with
+    ``others`` (other selected meshes), copies of all of them joined, one candidate part each."""
+    if obj is None or obj.type != "MESH":
+        raise InputError("select a mesh object (the object at rest) and make it active")
+    mesh = _bake_joined(context or bpy.context, obj, others, depsgraph) if others else _bake(obj, depsgraph)
     if len(mesh.polygons) == 0:
         bpy.data.meshes.remove(mesh)
         raise InputError(f"'{obj.name}' has no faces; transfer needs a surface mesh "
@@ -141,22 +188,17 @@ def read_source(obj: bpy.types.Object, depsgraph) -> SourceMesh:
                       plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons))
 
 
-def join_candidates(context, objects, active) -> bpy.types.Object:
-    """Join several selected mesh objects into ``active``, each one candidate part.
-
-    Each object's faces are tagged with its index in a FACE attribute before the join, so the
-    candidates survive it. Returns the joined object (``active``).
-    """
-    for i, obj in enumerate(objects):
-        if obj.data.users > 1:  # linked duplicates would all be tagged the same
-            obj.data = obj.data.copy()
-        attr = obj.data.attributes.get(CANDIDATE_ATTRIBUTE) or \
-            obj.data.attributes.new(CANDIDATE_ATTRIBUTE, "INT", "FACE")
-        attr.data.foreach_set("value", np.full(len(obj.data.polygons), i, np.int32))
-    with context.temp_override(active_object=active, selected_editable_objects=list(objects),
-                               selected_objects=list(objects)):
-        bpy.ops.object.join()
-    return active
+def hide_merged(body, others) -> None:
+    """Hide the other selected objects whose faces the result now holds (the body's and the
+    part's meshes show them); Revert shows them again as they were."""
+    r = body.ca2t
+    r.merged.clear()
+    for obj in others:
+        item = r.merged.add()
+        item.obj = obj
+        item.hidden, item.hide_viewport, item.hide_render = obj.hide_get(), obj.hide_viewport, obj.hide_render
+        obj.hide_set(True)
+        obj.hide_render = True
 
 
 def load_image_array(path: str) -> np.ndarray:
@@ -443,8 +485,7 @@ def rekey(body, scene) -> None:
             kp.interpolation = "LINEAR"
     if part.animation_data and part.animation_data.action:
         part.animation_data.action.name = part.name + "_motion"
-    scene.frame_start = settings.frame_start
-    scene.frame_end = settings.last_frame
+    # The scene's frame range is the user's: the keys go where the panel says, the range stays.
     if arrow is not None:
         dims = np.array(part.dimensions)
         arrow.empty_display_size = float(max(dims.max() * 0.6, 1e-3))
@@ -492,6 +533,14 @@ def revert(body) -> None:
         mod = body.modifiers.get(name)
         if mod is not None:
             mod.show_viewport, mod.show_render = show_viewport, show_render
+    for item in r.merged:  # the other selected objects, shown again as they were
+        obj = item.obj
+        if obj is not None and obj.name in bpy.data.objects:
+            obj.hide_render = item.hide_render
+            obj.hide_viewport = item.hide_viewport
+            if obj.name in bpy.context.view_layer.objects:
+                obj.hide_set(item.hidden)
+    r.merged.clear()
     with suspended_updates():
         r.role = "NONE"
         r.part = r.arrow = None
@@ -581,7 +630,6 @@ def match_camera(context, body) -> bpy.types.Object:
             bg.image = image
             bg.alpha = 0.6
             bg.display_depth = "FRONT"
-            w, h = image.size
-            if w and h:
-                scene.render.resolution_x, scene.render.resolution_y = w, h
+            # The scene's render size stays the user's; the photo is fitted into the camera frame.
+            bg.frame_method = "FIT"
     return cam

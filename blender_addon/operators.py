@@ -104,9 +104,9 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         predictor = get_predictor(context)
         for obj in [active, *others]:
             apply.revert(obj)  # running again replaces the earlier result
-        if others:
-            apply.join_candidates(context, [active, *others], active)
-        source = apply.read_source(active, context.evaluated_depsgraph_get())
+        # Other selected meshes are candidate parts: copies are joined, the objects stay as they are.
+        source = apply.read_source(active, context.evaluated_depsgraph_get(), others, context)
+        self._others = others
         return active, source, image, path, predictor
 
     @staticmethod
@@ -116,6 +116,8 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
 
     def _finish(self, context, body, source, prediction, path):
         part = apply.apply_prediction(context, body, source, prediction, path)
+        others = [o for o in getattr(self, "_others", ()) if o.name in bpy.data.objects]
+        apply.hide_merged(body, others)
         for obj in context.selected_objects:
             obj.select_set(False)
         part.select_set(True)

@@ -66,6 +66,16 @@ def _switch_joint(self, context):
     joints.load_joint(self.id_data, self.active_joint, context.scene)
 
 
+class CA2T_MergedObject(bpy.types.PropertyGroup):
+    """Another selected mesh whose faces (a copy) the transfer took as candidate parts: hidden
+    while the result stands, shown again as it was by Revert."""
+
+    obj: PointerProperty(type=bpy.types.Object, name="Object")
+    hidden: BoolProperty()
+    hide_viewport: BoolProperty()
+    hide_render: BoolProperty()
+
+
 class CA2T_Joint(bpy.types.PropertyGroup):
     """One joint of a body with several (``joints.py``): the per-joint fields of CA2T_Result."""
 
@@ -110,6 +120,8 @@ class CA2T_Result(bpy.types.PropertyGroup):
     hidden_modifiers: StringProperty(
         name="Hidden modifiers",
         description="JSON list of modifiers baked into the split mesh and hidden; Revert shows them again")
+    merged: CollectionProperty(type=CA2T_MergedObject,
+                               description="Other selected meshes taken as candidate parts (hidden)")
     mesh_pivot: FloatVectorProperty(size=3, subtype="TRANSLATION",
                                     description="Where the part's mesh origin is now (internal)")
 
@@ -167,7 +179,7 @@ class CA2T_SceneSettings(bpy.types.PropertyGroup):
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the point sampling")
 
 
-classes = (CA2T_PartProbability, CA2T_Joint, CA2T_Result, CA2T_SceneSettings)
+classes = (CA2T_PartProbability, CA2T_MergedObject, CA2T_Joint, CA2T_Result, CA2T_SceneSettings)
 
 
 def register_properties():

@@ -56,7 +56,8 @@ def read_image(path) -> np.ndarray:
             im = ImageOps.exif_transpose(im)
             im.load()
     except FileNotFoundError:
-        raise InputError(f"image {path} does not exist; pick the photo of the object with its part moved") from None
+        raise InputError(f"cannot read the reference image '{path}': it does not exist; pick the "
+                         "photo of the object with its part moved") from None
     except (OSError, ValueError, SyntaxError) as exc:
         raise InputError(f"cannot read the reference image '{path}' ({exc}): choose a PNG or JPEG "
                          "photo of the object with its part moved") from None

@@ -1,6 +1,8 @@
 """``ca2t transfer``: the add-on's whole path headlessly, in Blender's ``bpy`` module.
 
-    ca2t transfer --mesh MESH --image IMAGE --out OUT.glb [--json PRED.json] [--urdf DIR]
+    ca2t transfer --mesh MESH --image IMAGE [--image IMAGE ...] --out OUT.glb [--json PRED.json]
+                  [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR]
+    ca2t transfer --batch LIST.csv --out DIR [--shard I/N]      (``batch.py``)
 
 Imports the rest-state mesh (OBJ, glTF/GLB, PLY, STL; ``--up`` says which axis of the file is up,
 by default +Y for OBJ and glTF, which come in +Z up, and +Z for PLY and STL), joins what the file holds into one object,
@@ -32,11 +34,21 @@ MAX_POINTS_PER_PART = 100_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mesh", required=True, help="rest-state mesh: .obj, .glb/.gltf, .ply or .stl")
-    p.add_argument("--image", required=True, help="photo of the object with a part moved (PNG/JPEG)")
-    p.add_argument("--out", required=True, help="animated glTF binary to write (.glb)")
+    p.add_argument("--mesh", help="rest-state mesh: .obj, .glb/.gltf, .ply or .stl")
+    p.add_argument("--image", action="append",
+                   help="photo of the object with a part moved (PNG/JPEG); several --image: one "
+                        "joint per photo, each showing another part moved")
+    p.add_argument("--out", required=True,
+                   help="animated glTF binary to write (.glb); with --batch, the results folder")
     p.add_argument("--json", help="write the prediction here (JSON)")
-    p.add_argument("--urdf", help="also write a URDF folder (PartNet-Mobility layout) here")
+    p.add_argument("--urdf", help="also write a URDF folder here")
+    p.add_argument("--urdf-frame", choices=("blender", "partnet"), default="blender",
+                   help="URDF frame: blender (model.urdf, +Z up, front -Y, the default) or partnet "
+                        "(mobility.urdf in the PartNet-Mobility layout)")
+    p.add_argument("--mjcf", help="also write an MJCF (MuJoCo) folder here")
+    p.add_argument("--batch", help="CSV list (header, then mesh,image[,image...] rows): transfer "
+                                   "every row in this process into the --out folder")
+    p.add_argument("--shard", help="with --batch: do rows I, I+N, ... of the list (I/N, from 0)")
     p.add_argument("--checkpoint", help="CA2T-Net weights (default: the shipped weights)")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
     p.add_argument("--points-per-part", type=int, default=0,
@@ -54,9 +66,29 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "formats define, +Z for PLY and STL, as Blender reads them)")
 
 
+def load_predictor(args):
+    """The Predictor the add-on would load for these options (once, for a batch)."""
+    from ca2t_core.model.predictor import Predictor
+    if args.checkpoint and not os.path.isfile(str(args.checkpoint)):
+        raise InputError(f"checkpoint {args.checkpoint} does not exist; pass a file written by `ca2t train`")
+    return Predictor(checkpoint=args.checkpoint or None, device=args.device,
+                     points_per_part=args.points_per_part or None, threshold=args.threshold)
+
+
 def run(args) -> int:
     t0 = time.perf_counter()
+    if args.batch:
+        if args.mesh or args.image or args.json or args.urdf or args.mjcf:
+            raise InputError("--batch takes the meshes and images from the list and writes every "
+                             "result under --out; leave out --mesh, --image, --json, --urdf, --mjcf")
+        from .batch import run_batch
+        return run_batch(args, transfer, lambda: load_predictor(args))
+    if args.shard:
+        raise InputError("--shard splits a --batch list; give --batch LIST.csv too")
+    if not args.mesh or not args.image:
+        raise InputError("give --mesh MESH and --image IMAGE (or --batch LIST.csv)")
     summary = transfer(args.mesh, args.image, args.out, json_path=args.json, urdf=args.urdf,
+                       mjcf=args.mjcf, urdf_frame=args.urdf_frame,
                        checkpoint=args.checkpoint, device=args.device,
                        points_per_part=args.points_per_part, threshold=args.threshold,
                        frames=tuple(args.frames), loop=args.loop, amount=args.amount, seed=args.seed,
@@ -191,7 +223,7 @@ def check_mesh(mesh, up="auto") -> None:
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
              points_per_part=0, threshold=0.5, frames=(1, 48), loop=False, amount=1.0, seed=0,
-             predictor=None, up="auto") -> dict:
+             predictor=None, up="auto", mjcf=None, urdf_frame="blender") -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
     Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
@@ -201,21 +233,34 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     stays as the add-on left it (the demo renders it). ``predictor``: an already loaded
     ``Predictor`` to use instead of loading the preferences' one (benchmarks, tests). ``up``:
     which file axis is up (``auto``: +Y for OBJ and glTF, +Z for PLY and STL).
+
+    ``image``: one photo, or a list: the first runs Transfer Articulation, each further one Add
+    Joint from Photo, so the object gets one joint per photo. The JSON is then the first joint's
+    prediction with ``joints``: every joint's (``name``, ``part``, ``image``, ``motion`` and the
+    rest of its prediction; a later joint's ``faces`` index the body's faces left after the
+    earlier parts were split off). ``mjcf``: an MJCF folder; ``urdf_frame``: ``blender`` or
+    ``partnet``.
     """
+    images = [image] if isinstance(image, (str, os.PathLike)) else list(image)
+    if not images:
+        raise InputError("give at least one --image")
     check_settings(points_per_part, threshold, frames, amount, up)
     check_mesh(mesh, up)
-    if not os.path.isfile(str(image)):
-        raise InputError(f"image {image} does not exist; pass the photo of the object with its part moved")
+    for image in images:
+        if not os.path.isfile(str(image)):
+            raise InputError(f"image {image} does not exist; pass the photo of the object with its part moved")
     if checkpoint and not os.path.isfile(str(checkpoint)):
         raise InputError(f"checkpoint {checkpoint} does not exist; pass a file written by `ca2t train`")
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
     from .outputs import OutputPlan
-    plan = OutputPlan({"--mesh": mesh, "--image": image, "--checkpoint": checkpoint})
+    plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
+                       **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}})
     with plan:  # any error from here on removes every temporary and folder made
         out_tmp = plan.file("--out", out)
         json_tmp = plan.file("--json", json_path) if json_path else None
         urdf_tmp = plan.folder("--urdf", urdf, earlier=_earlier_urdf) if urdf else None
+        mjcf_tmp = plan.folder("--mjcf", mjcf, earlier=lambda f: (f / "model.xml").is_file()) if mjcf else None
         bpy = _import_bpy()
         bpy.ops.wm.read_factory_settings(use_empty=True)
         prefs = enable_addon(bpy)
@@ -230,20 +275,30 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         s = scene.ca2t
         s.frame_start, s.frame_end = int(frames[0]), int(frames[1])
         s.loop, s.extrapolate, s.seed = bool(loop), float(amount), int(seed)
-        s.image_path = str(Path(image).resolve())
+        s.image_path = str(Path(images[0]).resolve())
         from blender_addon import operators  # importable once the add-on is enabled
         if predictor is not None:
             operators.set_predictor(bpy.context, predictor)
         body = import_mesh(bpy, mesh, up)
         _call(bpy.ops.object.ca2t_transfer)
-        r = body.ca2t
+        for extra in images[1:]:
+            _call(bpy.ops.object.ca2t_add_joint, image=str(Path(extra).resolve()))
+        from blender_addon import joints
+        records = joints.joint_records(body)
         _call(bpy.ops.export_scene.ca2t_gltf, filepath=str(out_tmp))
-        prediction = json.loads(r.prediction_json)
+        prediction = json.loads(records[0].prediction_json)
+        if len(records) > 1:
+            prediction["joints"] = [{"name": j.name, "part": j.part.name, "image": j.image_path,
+                                     **json.loads(j.prediction_json)} for j in records]
         if json_tmp:
             json_tmp.write_text(json.dumps(prediction, indent=1))
         if urdf_tmp:
             from blender_addon import export
-            export.export_urdf(bpy.context, body, str(urdf_tmp), overwrite=True)
+            export.export_urdf(bpy.context, body, str(urdf_tmp), overwrite=True, frame=urdf_frame)
+        if mjcf_tmp:
+            from blender_addon import export
+            export.export_mjcf(bpy.context, body, str(mjcf_tmp), overwrite=True)
         written = plan.commit()
-    return {"body": body.name, "part": r.part.name, "part_faces": len(r.part.data.polygons),
+    first = records[0].part
+    return {"body": body.name, "part": first.name, "part_faces": len(first.data.polygons),
             "motion": prediction["motion"], "prediction": prediction, "written": written}

@@ -36,7 +36,8 @@ def test_cli_writes_consistent_glb_json_and_urdf(inputs, tmp_path):
     out, pred_json, urdf = tmp_path / "out.glb", tmp_path / "pred.json", tmp_path / "urdf"
     proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(inputs["obj"]),
                            "--image", str(inputs["photo"]), "--out", str(out), "--json", str(pred_json),
-                           "--urdf", str(urdf), "--checkpoint", str(inputs["checkpoint"])],
+                           "--urdf", str(urdf), "--urdf-frame", "partnet",
+                           "--checkpoint", str(inputs["checkpoint"])],
                           cwd=S.ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "wrote" in proc.stdout
