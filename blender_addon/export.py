@@ -42,7 +42,7 @@ def export_gltf(context, body, path: str) -> str:
         o.select_set(True)
     view_layer.objects.active = body
     try:
-        context.scene.frame_set(context.scene.frame_start)  # export the rest state as the mesh
+        context.scene.frame_set(context.scene.ca2t.frame_start)  # export the rest state as the mesh
         bpy.ops.export_scene.gltf(filepath=path, export_format="GLB", use_selection=True,
                                   export_animations=True, export_force_sampling=True,
                                   export_apply=False, export_cameras=False, export_lights=False)
