@@ -260,7 +260,7 @@ def test_edits_rekey_the_animation(scene, files, edit):
     assert angle[:2] == [(1.0, 0.0), (48.0, pytest.approx(turned, rel=1e-6, abs=1e-9))]
     if edit == "loop":
         assert angle[2] == (95.0, 0.0)
-        assert scene.frame_end == 95
+        assert (scene.frame_start, scene.frame_end) == (1, 250)  # the user's range stays
         np.testing.assert_allclose(_part_world_vertices(part, 95), rest, atol=1e-5)
 
 
@@ -341,26 +341,32 @@ def test_several_selected_objects_are_the_candidate_parts(scene, files, predicto
     objs = [S.mesh_object(bpy, link.mesh, link.name) for link in cab.links]
     objs[0].location = (0.0, 0.0, 0.1)
     bpy.context.view_layer.update()
-    world = np.concatenate([_world_mesh(o)[0] for o in objs])
+    parts = [_world_mesh(o) for o in objs]
+    world = np.concatenate([p[0] for p in parts])
+    offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    t = np.concatenate([p[1] + k for p, k in zip(parts, offsets)])
+    candidates = np.concatenate([np.full(len(p[1]), i) for i, p in enumerate(parts)])
     _select(*objs)
     _transfer()
     body = objs[0]
-    assert [o.ca2t.role for o in bpy.data.objects if o.type == "MESH"].count("NONE") == 0
-    # The joined original keeps which object each face came from: the candidate parts.
-    from blender_addon import apply
-    original = body.ca2t.original_mesh
-    v = plan.transform_points(np.array(body.matrix_world), np.array([p.co for p in original.vertices]))
-    assert S.same_point_sets(v, world, atol=1e-6)
-    t = np.array([p.vertices for p in original.polygons])
-    attr = original.attributes[apply.CANDIDATE_ATTRIBUTE]
-    candidates = np.array([d.value for d in attr.data])
-    assert sorted(set(candidates.tolist())) == [0, 1, 2]
-    pred = predictor.predict(apply.load_image_array(str(files["photo"])), v, t, face_parts=candidates)
+    # The other objects are not joined away: they are kept, hidden, as they were.
+    assert all(o.name in bpy.data.objects for o in objs[1:])
+    assert all(o.hide_get() and o.hide_render for o in objs[1:])
+    assert [m.obj for m in body.ca2t.merged] == objs[1:]
+    # The body and the part together hold every object's faces, in world space.
+    body_world = plan.transform_points(np.array(body.matrix_world), np.array([p.co for p in body.data.vertices]))
+    rest = _part_world_vertices(body.ca2t.part, 1)
+    assert S.same_point_sets(np.concatenate([body_world, rest]), world, atol=1e-6)
+    pred = predictor.predict(_expected_image(files), world, t, face_parts=candidates)
     moving = plan.select_moving_parts(pred.moving_parts, pred.part_probabilities)
     tri_moving = plan.moving_triangles(pred.face_parts, moving)
-    rest = _part_world_vertices(body.ca2t.part, 1)
     part_tris = np.array([p.vertices for p in body.ca2t.part.data.polygons])
-    np.testing.assert_allclose(_centroids(rest, part_tris), _centroids(v, t[tri_moving]), atol=1e-5)
+    np.testing.assert_allclose(_centroids(rest, part_tris), _centroids(world, t[tri_moving]), atol=1e-5)
+
+
+def _expected_image(files):
+    from blender_addon import apply
+    return apply.load_image_array(str(files["photo"]))
 
 
 def test_match_camera_sees_the_mesh_as_the_predicted_pose_does(scene, files, predictor):
@@ -374,11 +380,13 @@ def test_match_camera_sees_the_mesh_as_the_predicted_pose_does(scene, files, pre
     assert scene.camera == cam and cam.data.sensor_fit == "VERTICAL"
     assert cam.data.background_images[0].image.filepath == str(files["photo"])
     w, h = scene.render.resolution_x, scene.render.resolution_y
-    assert (w, h) == (64, 64)  # the photo's size
-    uv, _ = pred.pose.project(pred.normalization.apply(v), w, h)
+    assert (w, h) == (1920, 1080)  # the user's render size stays
+    assert cam.data.background_images[0].frame_method == "FIT"
+    # The (square) photo fills the frame's height, centred: the predicted view projects into it.
+    uv, _ = pred.pose.project(pred.normalization.apply(v), h, h)
     for p, expected in zip(v[:20], uv[:20]):
         ndc = world_to_camera_view(scene, cam, Vector(p))
-        np.testing.assert_allclose([ndc.x * w, (1 - ndc.y) * h], expected, atol=1e-3)
+        np.testing.assert_allclose([ndc.x * w - (w - h) / 2, (1 - ndc.y) * h], expected, atol=1e-3)
 
 
 @pytest.mark.parametrize("kind", ["revolute", "prismatic"])

@@ -1,0 +1,103 @@
+"""The add-on changes only what the user asked it to change: other selected meshes are candidate
+parts without being joined away (a failed transfer leaves the scene exactly as it was, Revert
+restores every object with its modifiers and parents), and the scene's frame range and render
+size stay the user's."""
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import addon_support as S  # noqa: E402
+from ca2t_core.errors import InputError  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scene_safety")
+    return {"checkpoint": S.tiny_checkpoint(d / "tiny.pt"), "photo": S.write_photo(d / "photo.png")}
+
+
+@pytest.fixture
+def scene(files):
+    S.fresh_blender(files["checkpoint"])
+    bpy.context.scene.ca2t.image_path = str(files["photo"])
+    return bpy.context.scene
+
+
+def _three_objects():
+    """Body, door and drawer as separate objects; the door has a modifier and a child."""
+    cab = S.cabinet()
+    objs = [S.mesh_object(bpy, link.mesh, link.name) for link in cab.links]
+    objs[1].modifiers.new("bevel", "BEVEL").width = 0.005
+    handle = S.mesh_object(bpy, S.cabinet().links[2].mesh, "handle")
+    handle.parent = objs[1]
+    for o in bpy.context.view_layer.objects:
+        o.select_set(False)
+    for o in objs:
+        o.select_set(True)
+    bpy.context.view_layer.objects.active = objs[0]
+    bpy.context.view_layer.update()
+    return objs, handle
+
+
+def _snapshot():
+    """Every object and mesh as the user sees them: names, meshes, vertex positions, modifiers,
+    parents, visibility, and any attribute the add-on could have left."""
+    objects = {}
+    for o in bpy.data.objects:
+        objects[o.name] = (o.type, o.data.name if o.data else None, o.parent.name if o.parent else None,
+                           [(m.name, m.type, m.show_viewport) for m in o.modifiers],
+                           o.hide_get(), o.hide_render, tuple(map(tuple, o.matrix_world)))
+    meshes = {m.name: (np.array([v.co for v in m.vertices]).round(7).tolist(), len(m.polygons),
+                       sorted(a.name for a in m.attributes)) for m in bpy.data.meshes}
+    return objects, meshes
+
+
+class _FailingPredictor:
+    """A predictor that fails as a broken checkpoint would, after the inputs were read."""
+
+    def predict(self, *args, **kw):
+        raise InputError("the network failed on purpose")
+
+
+def test_a_failed_transfer_leaves_the_scene_as_it_was(scene):
+    _three_objects()
+    from blender_addon import operators
+    before = _snapshot()
+    operators.set_predictor(bpy.context, _FailingPredictor())
+    with pytest.raises(RuntimeError, match="failed on purpose"):
+        bpy.ops.object.ca2t_transfer()
+    assert _snapshot() == before
+
+
+def test_revert_restores_every_selected_object_with_its_modifiers_and_parents(scene):
+    objs, handle = _three_objects()
+    before = _snapshot()
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    assert handle.parent == objs[1] and objs[1].modifiers.get("bevel") is not None
+    bpy.context.view_layer.objects.active = objs[0]
+    assert bpy.ops.object.ca2t_revert() == {"FINISHED"}
+    assert _snapshot() == before
+    # and a second transfer works (no leftover candidate attribute breaks it)
+    for o in objs:
+        o.select_set(True)
+    bpy.context.view_layer.objects.active = objs[0]
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+
+
+def test_scene_frame_range_and_render_size_stay_the_users(scene, files):
+    scene.frame_start, scene.frame_end = 10, 300
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.ca2t.frame_start, scene.ca2t.frame_end = 20, 60
+    obj = S.mesh_object(bpy, S.cabinet().mesh())
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    from blender_addon import apply
+    frames = sorted({k.co[0] for fc in apply.action_fcurves(obj.ca2t.part) for k in fc.keyframe_points})
+    assert frames == [20.0, 60.0]  # where the panel says
+    assert bpy.ops.object.ca2t_match_camera() == {"FINISHED"}
+    assert (scene.frame_start, scene.frame_end) == (10, 300)
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (1920, 1080)
+    cam = obj.ca2t.camera.data
+    assert cam.background_images[0].image is not None and cam.background_images[0].frame_method == "FIT"
