@@ -183,3 +183,21 @@ def part_world_vertices(part, frame: int) -> np.ndarray:
     m = np.array(part.matrix_world)
     co = np.array([v.co for v in part.data.vertices], dtype=np.float64)
     return co @ m[:3, :3].T + m[:3, 3]
+
+
+def validate_extension(zip_path) -> str:
+    """Run Blender's own extension validator (``blender_ext.py validate``, shipped in the bpy
+    module's ``bl_pkg``) on a built zip; raises AssertionError with its message when it rejects
+    the zip. Returns its output."""
+    import importlib.util
+    import subprocess
+    import sys
+    spec = importlib.util.find_spec("bpy")
+    assert spec is not None and spec.submodule_search_locations, "the bpy module is not installed"
+    found = sorted(Path(next(iter(spec.submodule_search_locations))).glob(
+        "*/scripts/addons_core/bl_pkg/cli/blender_ext.py"))
+    assert found, "blender_ext.py not found in the bpy module"
+    proc = subprocess.run([sys.executable, str(found[-1]), "validate", str(zip_path)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, f"Blender's validator rejects {zip_path}:\n{proc.stdout}{proc.stderr}"
+    return proc.stdout

@@ -482,6 +482,7 @@ def test_built_extension_installs_and_transfers(files, tmp_path):
     subprocess.run([sys.executable, str(S.ROOT / "blender_addon" / "package.py"), "--out", str(dist)],
                    check=True, cwd=S.ROOT)
     (zip_path,) = dist.glob("ca2t_articulation-*.zip")
+    S.validate_extension(zip_path)
     names = zipfile.ZipFile(zip_path).namelist()
     assert {"blender_manifest.toml", "__init__.py", "vendor/ca2t_core/model/predictor.py",
             "vendor/ca2t_core/articulation_plan.py"} <= set(names)
@@ -540,6 +541,7 @@ def test_bundled_wheels_are_listed_in_the_manifest(tmp_path):
     subprocess.run([sys.executable, str(S.ROOT / "blender_addon" / "package.py"), "--out", str(dist),
                     "--wheels", str(wheels)], check=True, cwd=S.ROOT, capture_output=True)
     (zip_path,) = dist.glob("*.zip")
+    S.validate_extension(zip_path)
     z = zipfile.ZipFile(zip_path)
     manifest = tomllib.loads(z.read("blender_manifest.toml").decode())
     assert manifest["id"] == "ca2t_articulation" and manifest["schema_version"] == "1.0.0"
