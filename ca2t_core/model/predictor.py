@@ -48,6 +48,7 @@ class Prediction:
     moving_parts: np.ndarray
     face_parts: np.ndarray
     point_probabilities: np.ndarray = field(default=None, repr=False)  # (P, K) or (F,) per face
+    hypotheses: list = field(default_factory=list, repr=False)  # refine.Hypothesis, best first ([] unrefined)
 
     def moving_faces(self) -> np.ndarray:
         """(F,) bool: faces of the moving parts."""
@@ -62,8 +63,11 @@ class Prediction:
                           "probability": float(self.part_probabilities[p]),
                           "movable_share": float(self.part_movable_share[p]),
                           "moving": bool(self.moving_parts[p])})
-        return {"motion": self.motion.to_dict(), "motion_normalized": self.motion_normalized.to_dict(),
-                "pose": self.pose.to_dict(), "parts": parts, "normalization": self.normalization.to_dict()}
+        out = {"motion": self.motion.to_dict(), "motion_normalized": self.motion_normalized.to_dict(),
+               "pose": self.pose.to_dict(), "parts": parts, "normalization": self.normalization.to_dict()}
+        if self.hypotheses:
+            out["hypotheses"] = [h.to_dict() for h in self.hypotheses]
+        return out
 
 
 @dataclass
@@ -74,6 +78,18 @@ class PointPrediction:
     motion: MotionParams         # normalized frame, canonical sign
     point_probabilities: np.ndarray  # (Q,) P(movable) per query point
     type_probability: float      # P(predicted type)
+    # (R, R) float32 in [0, 1] at the network's input resolution: the object and moving-part
+    # masks of the pixel-aligned model's 2D heads (None for a model without them)
+    object_mask: np.ndarray = field(default=None, repr=False)
+    part_mask: np.ndarray = field(default=None, repr=False)
+
+
+def _pad(a: np.ndarray, n: int) -> np.ndarray:
+    """``a`` (k, ...) padded to n rows by repeating its first row (zeros when empty)."""
+    if len(a) >= n:
+        return a[:n]
+    fill = np.repeat(a[:1], n - len(a), axis=0) if len(a) else np.zeros((n,) + a.shape[1:], a.dtype)
+    return np.concatenate([a, fill])
 
 
 def load_checkpoint(path):
@@ -102,7 +118,7 @@ class Predictor:
     and ``threshold`` (default config.movable_threshold = 0.5) as in the paper's inference."""
 
     def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int = None,
-                 threshold: float = None):
+                 threshold: float = None, refine="full"):
         import torch
         from ..config import Config
         from .network import CA2TNet
@@ -122,6 +138,7 @@ class Predictor:
         self.model.to(self.device).eval()
         self.points_per_part = int(points_per_part or self.config.part_points)
         self.threshold = float(self.config.movable_threshold if threshold is None else threshold)
+        self.refine_mode = refine_mode_of(refine)
 
     # ---- the network on normalized points ----------------------------------------------------
     def predict_points(self, image, shape_points, shape_labels, query_points, query_labels) -> PointPrediction:
@@ -131,32 +148,57 @@ class Predictor:
         part ids ``shape_labels`` (N,); ``query_points`` (Q, 3) to classify, part ids
         ``query_labels`` (Q,) in the same id space.
         """
+        return self.predict_points_batch([image], [shape_points], [shape_labels], [query_points],
+                                         [query_labels])[0]
+
+    def predict_points_batch(self, images, shape_points, shape_labels, query_points, query_labels) -> list:
+        """:meth:`predict_points` for several samples in one network pass (evaluation): lists
+        of the same arguments, one entry per sample; every sample must have the same number of
+        shape points, query point counts may differ. Returns a list of PointPrediction."""
         import torch
+        import torch.nn.functional as F
         from ..dataset import load_image
         from .network import decode, images_to_tensor
-        img = load_image(image, self.config.resolution)
-        sp = np.asarray(shape_points, dtype=np.float32).reshape(-1, 3)
-        sl = np.asarray(shape_labels, dtype=np.int64).reshape(-1)
-        qp = np.asarray(query_points, dtype=np.float32).reshape(-1, 3)
-        ql = np.asarray(query_labels, dtype=np.int64).reshape(-1)
-        n_parts = int(max(sl.max(), ql.max())) + 1
+        n = len(images)
+        img = np.stack([load_image(im, self.config.resolution) for im in images])
+        sp = np.stack([np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in shape_points])
+        sl = np.stack([np.asarray(p, dtype=np.int64).reshape(-1) for p in shape_labels])
+        qps = [np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in query_points]
+        qls = [np.asarray(p, dtype=np.int64).reshape(-1) for p in query_labels]
+        n_parts = int(max(sl.max(), max(int(q.max()) if len(q) else 0 for q in qls))) + 1
         dev = self.device
         with torch.no_grad():
-            z, parts = self.model.encode(images_to_tensor(img[None], dev),
-                                         torch.from_numpy(sp[None]).to(dev),
-                                         torch.from_numpy(sl[None]).to(dev),
-                                         torch.zeros(1, dtype=torch.long, device=dev), n_parts)
-            out = self.model.heads(z)
-            probs = []
-            for s in range(0, len(qp), SEG_CHUNK):
-                seg = self.model.segment(z, parts, torch.from_numpy(qp[None, s:s + SEG_CHUNK]).to(dev),
-                                         torch.from_numpy(ql[None, s:s + SEG_CHUNK]).to(dev))
-                probs.append(torch.softmax(seg.float(), dim=2)[0, :, 1].cpu().numpy())
-            out["seg"] = torch.zeros(1, 0, 2)
+            enc, parts = self.model.encode(images_to_tensor(img, dev), torch.from_numpy(sp).to(dev),
+                                           torch.from_numpy(sl).to(dev),
+                                           torch.arange(n, dtype=torch.long, device=dev), n_parts)
+            out = self.model.heads(enc)
+            # queries padded to the longest (padding repeats the first point; its result is dropped)
+            q_max = max(len(q) for q in qps)
+            probs = [[] for _ in range(n)]
+            for s in range(0, q_max, SEG_CHUNK):
+                qp = np.stack([_pad(q[s:s + SEG_CHUNK], SEG_CHUNK if q_max > SEG_CHUNK else q_max) for q in qps])
+                ql = np.stack([_pad(q[s:s + SEG_CHUNK], qp.shape[1]) for q in qls])
+                seg = self.model.segment(enc, parts, torch.from_numpy(qp).to(dev), torch.from_numpy(ql).to(dev))
+                pr = torch.softmax(seg.float(), dim=2)[..., 1].cpu().numpy()
+                for i in range(n):
+                    probs[i].append(pr[i, :max(0, min(SEG_CHUNK, len(qps[i]) - s))])
+            out["seg"] = torch.zeros(n, 0, 2)
             d = decode(out, self.config)
-            type_p = float(torch.softmax(out["type"], 1)[0, int(d["type"][0])])
-        motion = MotionParams(d["type_names"][0], d["axis"][0], d["origin"][0], d["magnitude"][0]).canonical()
-        return PointPrediction(d["angles"][0], motion, np.concatenate(probs) if probs else np.zeros(0), type_p)
+            type_p = torch.softmax(out["type"], 1).cpu().numpy()
+            masks = None
+            if enc.masks is not None:
+                r = self.config.resolution
+                masks = torch.sigmoid(F.interpolate(enc.masks.float(), size=(r, r), mode="bilinear",
+                                                    align_corners=False)).cpu().numpy()
+        result = []
+        for i in range(n):
+            motion = MotionParams(d["type_names"][i], d["axis"][i], d["origin"][i], d["magnitude"][i]).canonical()
+            result.append(PointPrediction(
+                d["angles"][i], motion, np.concatenate(probs[i]) if probs[i] else np.zeros(0),
+                float(type_p[i, int(d["type"][i])]),
+                None if masks is None else masks[i, 0].astype(np.float32),
+                None if masks is None else masks[i, 1].astype(np.float32)))
+        return result
 
     def decide_parts(self, point_probabilities):
         """Per-part decision from (P, K) point probabilities: mean probability (P,), movable
@@ -175,13 +217,16 @@ class Predictor:
                           fit_distance(UNIT_BOX_RADIUS, fov))
 
     # ---- the mesh path -----------------------------------------------------------------------
-    def predict(self, image, vertices, faces, face_parts=None, seed: int = 0) -> Prediction:
+    def predict(self, image, vertices, faces, face_parts=None, seed: int = 0, refine=None,
+                object_mask=None, part_mask=None) -> Prediction:
         """Predict the articulation of a rest-state mesh from one image.
 
         ``image``: path or (H, W, 3) uint8 RGB. ``vertices`` (V, 3) in the caller's frame (+Z up,
         front towards -Y; any unit and offset), ``faces`` (F, 3) int. ``face_parts`` (F,) int
         candidate part id per face, or None for ``pseudo_parts`` (connected components). Ids are
         renumbered 0..P-1 in sorted order in the result. ``seed`` fixes the point sampling.
+        ``refine``: None (the predictor's mode), True/"full", "snap", False/"raw" (see
+        :meth:`refine_points`); ``object_mask``/``part_mask``: optional (H, W) [0, 1] target maps.
         """
         from ..pseudo_parts import pseudo_parts
         from ..sampling import sample_labeled, sample_per_part
@@ -218,10 +263,53 @@ class Predictor:
             point_probs = pp.point_probabilities.reshape(n_parts, k)
             mean, share, moving = self.decide_parts(point_probs)
             face_parts_out = parts
+        hypotheses, pose = [], self.pose_of(pp.angles)
+        mode = self.refine_mode if refine is None else refine_mode_of(refine)
+        if mode != "raw":
+            pts, lab = sample_labeled(nv, f, face_parts_out, REFINE_POINTS, rng)
+            pp, moving, hypotheses = self.refine_points(image, pp, pts, lab, mean, moving, mode,
+                                                        object_mask, part_mask)
+            pose = hypotheses[0].pose
         motion = norm.motion_from_normalized(pp.motion).canonical()
-        return Prediction(pose=self.pose_of(pp.angles), motion=motion, motion_normalized=pp.motion,
+        return Prediction(pose=pose, motion=motion, motion_normalized=pp.motion,
                           normalization=norm, part_probabilities=mean, part_movable_share=share,
-                          moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs)
+                          moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs,
+                          hypotheses=hypotheses)
+
+    # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refine) ------
+    def refine_points(self, image, pp: PointPrediction, points, labels, part_probabilities, moving,
+                      mode=None, object_mask=None, part_mask=None):
+        """The network's answer ``pp`` / ``moving`` (P,) refined on the rest-state ``points``
+        (N, 3, normalized) with part ids ``labels`` (N,): returns (PointPrediction of the best
+        hypothesis, its moving parts (P,) bool, the ranked hypotheses). ``mode`` "raw" returns
+        the input unchanged (one hypothesis). Masks: (H, W) [0, 1] maps of the network input
+        image, else the network's own (``pp.object_mask`` / ``pp.part_mask``) where it has
+        them, else a foreground estimate from the photo."""
+        from ..dataset import load_image
+        from ..refine import refine as refine_hypotheses
+        mode = self.refine_mode if mode is None else refine_mode_of(mode)
+        object_mask = getattr(pp, "object_mask", None) if object_mask is None else object_mask
+        part_mask = getattr(pp, "part_mask", None) if part_mask is None else part_mask
+        img = load_image(image, self.config.resolution) if mode == "full" else None
+        hyps = refine_hypotheses(points, labels, part_probabilities, moving, pp.motion, pp.type_probability,
+                                 self.pose_of(pp.angles), img, object_mask, part_mask, mode)
+        best = hyps[0]
+        out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability)
+        return out, best.moving_parts.copy(), hyps
+
+
+REFINE_POINTS = 4096  # rest-state samples the refinement renders and tests for penetration
+
+
+def refine_mode_of(refine) -> str:
+    """"raw", "snap" or "full" from a mode name or a bool (True: "full", False: "raw")."""
+    if refine is True or refine is None:
+        return "full"
+    if refine is False:
+        return "raw"
+    if refine not in ("raw", "snap", "full"):
+        raise ValueError(f"refine must be True, False, 'raw', 'snap' or 'full', not {refine!r}")
+    return refine
 
 
 def _check_mesh(vertices, faces):

@@ -1,0 +1,217 @@
+"""Joint candidates from geometry: where a moving part can hinge or slide, given its body.
+
+A person fixing a predicted joint does not think in free numbers: a door hinges on one of its
+edges, a drawer slides along one of its box axes, a knob turns about its own centre, and the part
+never passes through the body. This module turns that into a finite list of joints for one part:
+
+- :func:`oriented_box`: the part's box in the normalized frame; the object's own axes when the
+  part is (nearly) aligned with them (procedural and most modelled furniture), else its PCA box.
+- :class:`BodyGrid`: a voxel grid of the rest-state object (body and part together, so the part
+  closes the opening it covers) with the cells inside the closed shell (flood fill from outside)
+  and the cells next to the body's surface.
+- :func:`joint_candidates`: revolute about each of the box's 12 edge lines and about the 3 lines
+  through its centre (dials, knobs), prismatic along each box axis; every one in both directions,
+  each with the share of the part's points the motion drives into the body (:meth:`BodyGrid.penetration`)
+  and, for edges, how much of the edge lies along the body (``contact``).
+
+Points only (the rest-state surface samples the network already uses), so the same code serves a
+user's mesh and a rendered dataset's stored points. numpy only; one grid is a few milliseconds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
+
+GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
+                             # unit box, coarse enough that a few thousand samples close the shell
+GRID_PAD = 0.6               # grid margin around the object, normalized units (parts leave it when moved)
+FRAME_ALIGNED_SLACK = 1.3    # keep the frame-aligned box unless the PCA box is this much smaller
+PENETRATION_FRACTIONS = (0.25, 0.5, 0.75, 1.0)  # shares of the magnitude at which the part is tested
+PENETRATION_LIMIT = 0.08     # a candidate driving more than this share of points into the body is dropped
+PENETRATION_POINTS = 192     # part points tested (evenly strided), enough for a share of a few percent
+DEFAULT_MAGNITUDE = {REVOLUTE: np.radians(60.0), PRISMATIC: 0.25}  # when the prediction is of the other type
+
+
+@dataclass(frozen=True)
+class PartBox:
+    """An oriented box: ``center`` (3,), ``axes`` (3, 3) one unit axis per row, ``half`` (3,) half
+    extents along them; normalized units."""
+
+    center: np.ndarray
+    axes: np.ndarray
+    half: np.ndarray
+
+    def edge_lines(self):
+        """The 12 edges as (point (3,), direction (3,), half length) triples: 4 per box axis."""
+        out = []
+        for k in range(3):
+            i, j = [a for a in range(3) if a != k]
+            for si in (-1.0, 1.0):
+                for sj in (-1.0, 1.0):
+                    p = self.center + si * self.half[i] * self.axes[i] + sj * self.half[j] * self.axes[j]
+                    out.append((p, self.axes[k].copy(), float(self.half[k])))
+        return out
+
+
+def oriented_box(points) -> PartBox:
+    """The box of (N, 3) points: frame-aligned unless the PCA box is clearly tighter.
+
+    Volumes are compared with a small thickness floor (a flat door has zero volume).
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    lo, hi = p.min(0), p.max(0)
+    aligned = PartBox((lo + hi) / 2.0, np.eye(3), (hi - lo) / 2.0)
+    if len(p) < 4:
+        return aligned
+    _, _, vt = np.linalg.svd(p - p.mean(0), full_matrices=False)
+    local = p @ vt.T
+    llo, lhi = local.min(0), local.max(0)
+    floor = 0.01
+
+    def volume(half):
+        return float(np.prod(np.maximum(2.0 * half, floor)))
+    pca = PartBox(((llo + lhi) / 2.0) @ vt, vt, (lhi - llo) / 2.0)
+    return pca if volume(pca.half) * FRAME_ALIGNED_SLACK < volume(aligned.half) else aligned
+
+
+class BodyGrid:
+    """Voxel occupancy of the rest-state object around one moving part.
+
+    ``body_points`` (B, 3) and ``part_points`` (M, 3), normalized frame. ``inside``: cells enclosed
+    by the object's shell (not reachable from the grid's border through empty cells), minus the
+    shell itself; ``near_body``: cells holding a body point or next to one. Calibrated on
+    procedural objects: 1% of true joints exceed :data:`PENETRATION_LIMIT`, half of the
+    reversed ones do.
+    """
+
+    def __init__(self, body_points, part_points, cells: int = GRID_CELLS, pad: float = GRID_PAD):
+        body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
+        part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+        allp = np.concatenate([body, part])
+        self.lo = allp.min(0) - pad
+        self.h = float((allp.max(0) + pad - self.lo).max()) / cells
+        self.shape = tuple(np.ceil((allp.max(0) + pad - self.lo) / self.h).astype(int) + 1)
+        shell = _dilate(self._occupancy(allp), 1)
+        self.inside = ~_flood_from_border(~shell) & ~shell
+        self.near_body = _dilate(self._occupancy(body), 1) if len(body) else np.zeros(self.shape, bool)
+
+    def _cells(self, points):
+        idx = np.floor((np.asarray(points, dtype=np.float64) - self.lo) / self.h).astype(np.int64)
+        ok = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=1)
+        return idx, ok
+
+    def _occupancy(self, points) -> np.ndarray:
+        g = np.zeros(self.shape, bool)
+        idx, ok = self._cells(points)
+        g[idx[ok, 0], idx[ok, 1], idx[ok, 2]] = True
+        return g
+
+    def lookup(self, grid: np.ndarray, points) -> np.ndarray:
+        """(N,) bool: ``grid`` at the cells of (N, 3) points (False outside the grid)."""
+        idx, ok = self._cells(points)
+        out = np.zeros(len(idx), bool)
+        out[ok] = grid[idx[ok, 0], idx[ok, 1], idx[ok, 2]]
+        return out
+
+    def penetration(self, part_points, motion: MotionParams, fractions=PENETRATION_FRACTIONS) -> float:
+        """Largest share, over ``fractions`` of the magnitude, of the part's (M, 3) points that the
+        motion takes into the body: into the enclosed inside when they were not inside at rest,
+        or next to the body's surface when they were not at rest."""
+        p = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+        if len(p) == 0:
+            return 0.0
+        inside0 = self.lookup(self.inside, p)
+        near0 = self.lookup(self.near_body, p)
+        worst = 0.0
+        for t in fractions:
+            q = apply_motion(p, motion, t)
+            bad = (self.lookup(self.inside, q) & ~inside0) | (self.lookup(self.near_body, q) & ~near0)
+            worst = max(worst, float(bad.mean()))
+        return worst
+
+
+def _dilate(g: np.ndarray, steps: int) -> np.ndarray:
+    """6-neighbour dilation of a bool grid ``steps`` times."""
+    out = g.copy()
+    for _ in range(steps):
+        d = out.copy()
+        d[1:] |= out[:-1]
+        d[:-1] |= out[1:]
+        d[:, 1:] |= out[:, :-1]
+        d[:, :-1] |= out[:, 1:]
+        d[:, :, 1:] |= out[:, :, :-1]
+        d[:, :, :-1] |= out[:, :, 1:]
+        out = d
+    return out
+
+
+def _flood_from_border(free: np.ndarray) -> np.ndarray:
+    """Cells of ``free`` reachable from the grid's border through ``free`` cells (6-neighbour)."""
+    reach = np.zeros_like(free)
+    reach[0], reach[-1] = free[0], free[-1]
+    reach[:, 0], reach[:, -1] = free[:, 0], free[:, -1]
+    reach[:, :, 0], reach[:, :, -1] = free[:, :, 0], free[:, :, -1]
+    while True:
+        grown = _dilate(reach, 1) & free
+        if np.array_equal(grown, reach):
+            return reach
+        reach = grown
+
+
+@dataclass(frozen=True)
+class JointCandidate:
+    """One geometric joint of a part. ``motion``: axis in the direction whose positive magnitude
+    is tested, origin on the line, magnitude the one tested; ``kind``: "edge", "centre" or
+    "slide"; ``contact``: share of an edge's length along the body (0 for the others);
+    ``penetration``: :meth:`BodyGrid.penetration` of the motion."""
+
+    motion: MotionParams
+    kind: str
+    contact: float
+    penetration: float
+
+    @property
+    def blocked(self) -> bool:
+        return self.penetration > PENETRATION_LIMIT
+
+
+def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid = None) -> list:
+    """Every candidate joint of a part, in both directions, with its penetration and contact.
+
+    ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
+    ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
+    default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
+    direction (a flat part's coincident edges) are listed once. Returns 30 revolute + 6
+    prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
+    """
+    part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    tested = part[::max(1, len(part) // PENETRATION_POINTS)]
+    mags = dict(DEFAULT_MAGNITUDE)
+    mags.update({k: abs(float(v)) for k, v in (magnitudes or {}).items() if v and np.isfinite(v)})
+    grid = grid or BodyGrid(body_points, part)
+    box = oriented_box(part)
+    lines = [(p, d, hl, "edge") for p, d, hl in box.edge_lines()]
+    lines += [(box.center.copy(), box.axes[k].copy(), float(box.half[k]), "centre") for k in range(3)]
+    kept = []
+    for p, d, hl, kind in lines:
+        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < 0.01
+               for p2, d2, _, _ in kept):
+            continue
+        kept.append((p, d, hl, kind))
+    out = []
+    for p, d, hl, kind in kept:
+        contact = 0.0
+        if kind == "edge":
+            along = p[None] + np.linspace(-hl, hl, 9)[:, None] * d[None]
+            contact = float(grid.lookup(grid.near_body, along).mean())
+        for sign in (1.0, -1.0):
+            m = MotionParams(REVOLUTE, sign * d, p, mags[REVOLUTE])
+            out.append(JointCandidate(m, kind, contact, grid.penetration(tested, m)))
+    for k in range(3):
+        for sign in (1.0, -1.0):
+            m = MotionParams(PRISMATIC, sign * box.axes[k], box.center, mags[PRISMATIC])
+            out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m)))
+    return out

@@ -1,0 +1,167 @@
+"""Refinement after the network: snap the joint to the part's geometry, then check the
+hypotheses (part x joint x magnitude) against the photo and rank them.
+
+    hypotheses = refine(points, labels, part_probabilities, moving, motion, type_probability,
+                        pose, image=..., object_mask=None, part_mask=None, mode="full")
+
+``mode``: "snap" (the network's parts, its joint snapped by ``snap``; the raw prediction is the
+runner-up) or "full" (also render-and-compare: alternative parts, each part's nearest joints in
+either direction, the camera and the magnitude refined by ``render_compare``; ranked by how well
+they explain the photo plus a small prior for agreeing with the network). The first hypothesis
+is the answer, the rest are runners-up. Everything is in the normalized frame.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import CameraPose
+from .joint_candidates import BodyGrid, joint_candidates
+from .motion import REVOLUTE, MotionParams
+from .render_compare import (ArticulatedScene, Targets, View, default_magnitudes, magnitude_sweep,
+                             refine_view)
+from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
+
+MODES = ("raw", "snap", "full")
+ALTERNATIVE_PARTS = 2         # single parts tried besides the network's moving set
+JOINTS_PER_PART = 3           # nearest candidate lines per part set (both directions each)
+FINALISTS = 4                 # hypotheses that get the full camera + magnitude search
+PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreement (snap cost, part)
+POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
+FINAL_EVALS = 50              # renders of each finalist's camera + magnitude search
+MAX_BODY_SHARE = 0.5          # a part holding more of the points than this is the body, not a candidate
+
+
+@dataclass
+class Hypothesis:
+    """One answer: ``moving_parts`` (P,) bool, ``motion`` (normalized frame, canonical), ``pose``;
+    ``score`` (ranking score, higher better), ``render_score`` (mask IoU sum or None),
+    ``prior`` (disagreement with the network, lower better), ``source``: "network" (raw),
+    "snap:<kind>"."""
+
+    moving_parts: np.ndarray
+    motion: MotionParams
+    pose: CameraPose
+    score: float
+    render_score: float = None
+    prior: float = 0.0
+    source: str = "network"
+    extra: dict = field(default_factory=dict, repr=False)
+
+    def to_dict(self) -> dict:
+        return {"moving_parts": np.flatnonzero(self.moving_parts).tolist(), "motion": self.motion.to_dict(),
+                "pose": self.pose.to_dict(), "score": float(self.score),
+                "render_score": None if self.render_score is None else float(self.render_score),
+                "prior": float(self.prior), "source": self.source}
+
+
+def _part_sets(labels, part_probabilities, moving):
+    """[(moving (P,) bool, part prior)]: the network's set first, then the most probable single
+    parts that are not the body."""
+    prob = np.asarray(part_probabilities, dtype=np.float64)
+    n = len(prob)
+    share = np.bincount(np.asarray(labels), minlength=n) / max(len(labels), 1)
+    sets = [(np.asarray(moving, bool).copy(), 0.0)]
+    for p in np.argsort(-prob):
+        if len(sets) > ALTERNATIVE_PARTS:
+            break
+        s = np.zeros(n, bool)
+        s[p] = True
+        if share[p] > MAX_BODY_SHARE or any(np.array_equal(s, t) for t, _ in sets):
+            continue
+        sets.append((s, -math.log(max(prob[p], 1e-3)) + math.log(max(prob[moving].max(), 1e-3))))
+    return sets
+
+
+def _nearest_lines(ranked, n_lines: int, merge: float = 0.05) -> list:
+    """The ranked (cost, candidate) pairs of the ``n_lines`` cheapest distinct lines (lines
+    closer than ``merge``, a thick part's front and back edges, count as one), both directions
+    of each: the photo, not the network's sign, decides which way the part turns."""
+    lines, out = [], []
+    for cost, c in ranked:
+        m = c.motion
+        same = [k for k, (t, a, o) in enumerate(lines) if t == m.type and abs(abs(a @ m.axis) - 1.0) < 1e-6
+                and (t != REVOLUTE or np.linalg.norm(np.cross(o - m.origin, a)) < merge)]
+        if not same:
+            if len(lines) == n_lines:
+                continue
+            lines.append((m.type, m.axis, m.origin))
+        out.append((cost, c))
+    return out
+
+
+def refine(points, labels, part_probabilities, moving, motion: MotionParams, type_probability: float,
+           pose: CameraPose, image=None, object_mask=None, part_mask=None, mode: str = "full") -> list:
+    """Ranked hypotheses for one prediction (see the module docstring).
+
+    ``points`` (N, 3) rest-state samples, normalized frame, with candidate part ids ``labels``
+    (N,); ``part_probabilities`` (P,), ``moving`` (P,) bool: the network's part decision;
+    ``motion`` its joint (canonical), ``type_probability`` P(its type); ``pose`` its camera;
+    ``image`` (H, W, 3) uint8 the network input, ``object_mask`` / ``part_mask`` (H, W) float
+    maps where the model predicts them.
+    """
+    if mode not in MODES:
+        raise ValueError(f"refine mode must be one of {MODES}, not {mode!r}")
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    labels = np.asarray(labels, dtype=np.int64).reshape(-1)
+    moving = np.asarray(moving, bool)
+    raw = Hypothesis(moving.copy(), motion.canonical(), pose, 0.0, source="network")
+    if mode == "raw":
+        return [raw]
+    sets = _part_sets(labels, part_probabilities, moving) if mode == "full" else [(moving, 0.0)]
+    hyps = []
+    for k, (parts, part_prior) in enumerate(sets):
+        on = parts[labels]
+        if not on.any() or on.all():
+            continue
+        part_pts, body_pts = points[on], points[~on]
+        grid = BodyGrid(body_pts, part_pts)
+        cands = joint_candidates(part_pts, body_pts, {motion.type: motion.magnitude}, grid=grid)
+        if mode == "snap":
+            snap = snap_motion(motion, type_probability, cands)
+            if snap.snapped:
+                hyps.append(Hypothesis(parts.copy(), snap.motion, pose, -snap.cost, prior=snap.cost,
+                                       source=f"snap:{snap.candidate.kind}"))
+            continue
+        ranked = ranked_candidates(cands, motion, type_probability, signed=False,
+                                   origin_weight=1.0 if k == 0 else 0.3)
+        for cost, c in _nearest_lines(ranked, JOINTS_PER_PART):
+            hyps.append(Hypothesis(parts.copy(), snapped_motion(c, motion), pose, 0.0,
+                                   prior=cost + part_prior, source=f"snap:{c.kind}"))
+        if k == 0 and not ranked_candidates(cands, motion, type_probability, SNAP_TOLERANCE_DEG):
+            hyps.append(Hypothesis(parts.copy(), motion.canonical(), pose, 0.0, prior=1.0, source="network"))
+    if mode == "snap":
+        return hyps + [raw] if hyps else [raw]
+    if not hyps:
+        hyps = [raw]
+    targets = Targets.from_inputs(image, object_mask, part_mask)
+    return _render_and_compare(points, labels, hyps, pose, targets)
+
+
+def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets) -> list:
+    """Every hypothesis screened by a magnitude sweep at the network's camera (framed to the
+    target's size), the finalists searched over camera and magnitude from there, the best
+    polished; ranked by render score minus the weighted prior. Each search starts from the
+    network's camera: a camera fitted to one hypothesis is biased against the others."""
+    def scene_of(h):
+        return ArticulatedScene(points, h.moving_parts[labels], h.motion, targets)
+    for h in hyps:
+        sc = scene_of(h)
+        start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,
+                     sc.initial_margin(pose, h.motion.magnitude), h.motion.magnitude)
+        v, s = magnitude_sweep(sc, start, default_magnitudes(h.motion.type, h.motion.magnitude))
+        h.extra["view"], h.render_score = v, s
+        h.score = s - PRIOR_WEIGHT * h.prior
+    hyps.sort(key=lambda h: -h.score)
+    for rank, h in enumerate(hyps[:FINALISTS]):
+        evals = FINAL_EVALS + (POLISH_EVALS if rank == 0 else 0)
+        h.extra["view"], h.render_score = refine_view(scene_of(h), h.extra["view"], max_evals=evals)
+        h.score = h.render_score - PRIOR_WEIGHT * h.prior
+    hyps.sort(key=lambda h: -h.score)
+    for h in hyps:
+        v = h.extra["view"]
+        h.motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, v.magnitude).canonical()
+        h.pose = scene_of(h).pose(v)
+    return hyps

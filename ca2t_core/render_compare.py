@@ -1,0 +1,282 @@
+"""Render and compare: how well an articulated object at a camera explains the photo.
+
+- :func:`render_masks`: the object's silhouette and its visible moving part, by point splatting
+  with a z-buffer, through :meth:`CameraPose.project` (so frame, in-plane sign and vertical fov
+  are those of the dataset). No Blender; about a millisecond at 64 px for a few thousand points.
+- :func:`foreground_estimate`: a soft foreground from the photo alone, for models that predict
+  no 2D masks: the background is a smooth colour field (quadratic in x, y) fitted robustly to the
+  image border, and the foreground is where the photo departs from it.
+- :func:`mask_score`: soft IoU of the rendered silhouette with the target object mask, plus that
+  of the visible moving part with the target part mask when one is given.
+- :func:`refine_view`: a local pattern search over the camera (azimuth, elevation, in-plane, FOV,
+  framing) and the motion's magnitude that maximises the score.
+
+Targets are (H, W) float maps in [0, 1] in the coordinates of the square network input image,
+which covers the camera's field of view; they are area-averaged to :data:`RENDER_SIZE`. The
+camera distance is parametrised by a framing ``margin``: the distance at which the articulated
+object's bounding sphere fills the view with that margin (``camera.fit_distance``), so the
+search does not trade FOV against distance along the one direction the image barely constrains.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import CameraPose, fit_distance
+from .motion import PRISMATIC, MotionParams, apply_motion
+
+RENDER_SIZE = 64
+SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
+SCENE_POINTS = 2500         # points rendered (an even stride of those given)
+PART_WEIGHT = 1.0           # the moving-part IoU's weight next to the silhouette's
+FOV_BOUNDS = (12.0, 75.0)
+MARGIN_BOUNDS = (0.8, 1.8)
+PALETTE_COLOURS = 160       # border colours kept as the background's palette
+SMOOTH_BACKGROUND_SPREAD = 0.04  # border residual below which the background counts as a smooth field
+# Start steps of the search: azimuth, elevation, in-plane, fov (degrees), margin, magnitude
+# (radians or normalized units, set per type).
+CAMERA_STEPS = np.array([6.0, 6.0, 5.0, 8.0, 0.06])
+MAGNITUDE_STEP = {"revolute": np.radians(12.0), "prismatic": 0.06}
+MAGNITUDE_MAX = {"revolute": np.pi, "prismatic": 1.5}
+
+
+# ---- rendering -------------------------------------------------------------------------------
+def render_masks(points, moving, pose: CameraPose, size: int = RENDER_SIZE,
+                 radius: int = SPLAT_RADIUS, with_part: bool = True):
+    """(size, size) bool silhouette and (size, size) bool visible-moving-part mask of (N, 3)
+    articulated points (``moving`` (N,) bool) seen by ``pose``; the nearest point wins a pixel.
+    ``with_part=False`` skips the depth order (the part mask is then None)."""
+    uv, depth = pose.project(points, size, size)
+    ok = np.isfinite(uv).all(1) & (depth > 0)
+    # A splat of (radius + 1)^2 pixels starting at the nearest pixel corner: the silhouette
+    # grows by radius / 2 pixels at its edges on average.
+    x = np.floor(uv[ok, 0] - 0.5 * radius).astype(np.int64)
+    y = np.floor(uv[ok, 1] - 0.5 * radius).astype(np.int64)
+    mov = np.asarray(moving, bool)[ok]
+    if with_part:
+        order = np.argsort(-depth[ok], kind="stable")   # far first: nearer points overwrite
+        x, y, mov = x[order], y[order], mov[order]
+    r = np.arange(0, radius + 1)
+    dx, dy = np.meshgrid(r, r, indexing="ij")
+    xs = (x[:, None] + dx.ravel()[None]).ravel()
+    ys = (y[:, None] + dy.ravel()[None]).ravel()
+    ms = np.repeat(mov, dx.size)
+    inside = (xs >= 0) & (xs < size) & (ys >= 0) & (ys < size)
+    flat = ys[inside] * size + xs[inside]
+    label = np.zeros(size * size, np.int8)
+    label[flat] = np.where(ms[inside], 2, 1)        # repeated indices: the last (nearest) write wins
+    label = label.reshape(size, size)
+    return label > 0, (label == 2 if with_part else None)
+
+
+def downsample(mask, size: int = RENDER_SIZE) -> np.ndarray:
+    """(size, size) float32 area average of an (H, W) map (H, W multiples of size, else bilinear)."""
+    m = np.asarray(mask, dtype=np.float32)
+    h, w = m.shape
+    if h == size and w == size:
+        return m
+    if h % size == 0 and w % size == 0:
+        return m.reshape(size, h // size, size, w // size).mean((1, 3))
+    from PIL import Image
+    return np.asarray(Image.fromarray(m).resize((size, size), Image.BILINEAR), dtype=np.float32)
+
+
+def foreground_estimate(image, size: int = RENDER_SIZE, border: int = 2) -> np.ndarray:
+    """(size, size) float32 soft foreground of an (H, W, 3) uint8 square photo.
+
+    The background is modelled as a quadratic colour field over the image fitted to the outer
+    ``border`` pixels (twice, dropping the border pixels the first fit explains worst: an object
+    may touch the border); a pixel's foreground value rises from 0 to 1 as its distance from
+    that field goes from 3 to 6 times the border's residual spread. Where the field does not fit
+    the border (a patterned background) the distance is to the nearest border colour instead.
+    """
+    img = np.asarray(image, dtype=np.float32)[..., :3] / 255.0
+    img = np.stack([downsample(img[..., c], size) for c in range(3)], -1)
+    yy, xx = np.mgrid[0:size, 0:size].astype(np.float32) / (size - 1) - 0.5
+    basis = np.stack([np.ones_like(xx), xx, yy, xx * xx, yy * yy, xx * yy], -1)
+    ring = np.zeros((size, size), bool)
+    ring[:border], ring[-border:], ring[:, :border], ring[:, -border:] = True, True, True, True
+    a, b = basis[ring], img[ring]
+    use = np.ones(len(a), bool)
+    for _ in range(2):
+        coef, *_ = np.linalg.lstsq(a[use], b[use], rcond=None)
+        res = np.linalg.norm(a @ coef - b, axis=1)
+        use = res <= np.quantile(res, 0.8)
+    resid = np.linalg.norm(basis @ coef - img, axis=-1)
+    spread = max(float(np.median(res[use])) * 1.5, 0.02)
+    smooth = np.clip((resid - 3.0 * spread) / (3.0 * spread), 0.0, 1.0)
+    # Patterned backgrounds (noise, cells) defeat a smooth field (its border residual is large):
+    # there a pixel is background when its colour is one the border shows.
+    palette = b[:: max(1, len(b) // PALETTE_COLOURS)]
+    d = np.sqrt(np.maximum(((img.reshape(-1, 1, 3) - palette[None]) ** 2).sum(-1), 0.0)).min(1)
+    dp = np.sqrt(((palette[:, None] - palette[None]) ** 2).sum(-1))
+    np.fill_diagonal(dp, np.inf)
+    noise = max(float(np.median(dp.min(1))), 0.015)
+    colour = np.clip((d.reshape(size, size) - 3.0 * noise) / (3.0 * noise), 0.0, 1.0)
+    return (smooth if spread < SMOOTH_BACKGROUND_SPREAD else colour).astype(np.float32)
+
+
+def soft_iou(rendered, target) -> float:
+    """IoU of a bool map with a soft [0, 1] map: sum(min) / sum(max)."""
+    r = np.asarray(rendered, dtype=np.float32)
+    t = np.asarray(target, dtype=np.float32)
+    union = np.maximum(r, t).sum()
+    return float(np.minimum(r, t).sum() / union) if union > 0 else 0.0
+
+
+def mask_score(silhouette, part, object_target, part_target=None) -> float:
+    """Silhouette soft IoU, plus :data:`PART_WEIGHT` times the moving part's when a part target
+    is given. Higher is better; at most 1 (2 with a part target)."""
+    s = soft_iou(silhouette, object_target)
+    if part_target is not None:
+        s += PART_WEIGHT * soft_iou(part, part_target)
+    return s
+
+
+@dataclass
+class Targets:
+    """What the photo says, at :data:`RENDER_SIZE`: ``object`` (S, S) float, ``part`` (S, S)
+    float or None; ``estimated`` when ``object`` is a foreground estimate, not a model's mask."""
+
+    object: np.ndarray
+    part: np.ndarray = None
+    estimated: bool = False
+
+    @classmethod
+    def from_inputs(cls, image=None, object_mask=None, part_mask=None, size: int = RENDER_SIZE) -> "Targets":
+        part = downsample(part_mask, size) if part_mask is not None else None
+        if object_mask is not None:
+            return cls(downsample(object_mask, size), part, False)
+        if image is None:
+            raise ValueError("render-and-compare needs an object mask or the photo")
+        return cls(foreground_estimate(image, size), part, True)
+
+
+# ---- scene and search ------------------------------------------------------------------------
+@dataclass
+class View:
+    """A camera (azimuth, elevation, in-plane, fov in degrees; framing ``margin``) and the
+    motion's ``magnitude``: the variables of the search."""
+
+    azimuth: float
+    elevation: float
+    inplane: float
+    fov: float
+    margin: float
+    magnitude: float
+
+    def vector(self) -> np.ndarray:
+        return np.array([self.azimuth, self.elevation, self.inplane, self.fov, self.margin, self.magnitude])
+
+    @classmethod
+    def of(cls, x) -> "View":
+        return cls(*[float(v) for v in x])
+
+
+class ArticulatedScene:
+    """Rest-state points (N, 3) normalized, a ``moving`` (N,) bool mask and a joint ``motion``
+    (its magnitude is the search's): renders and scores views against ``targets``. At most
+    ``max_points`` of the points are rendered."""
+
+    def __init__(self, points, moving, motion: MotionParams, targets: Targets, size: int = RENDER_SIZE,
+                 max_points: int = SCENE_POINTS):
+        stride = max(1, len(points) // max_points)
+        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)[::stride]
+        self.moving = np.asarray(moving, bool).reshape(-1)[::stride]
+        self.motion = motion
+        self.targets = targets
+        self.size = size
+        self.evaluations = 0
+
+    def articulated(self, magnitude: float) -> np.ndarray:
+        p = self.points.copy()
+        m = MotionParams(self.motion.type, self.motion.axis, self.motion.origin, magnitude)
+        p[self.moving] = apply_motion(p[self.moving], m)
+        return p
+
+    def pose(self, view: View, articulated=None) -> CameraPose:
+        pts = self.articulated(view.magnitude) if articulated is None else articulated
+        return CameraPose(view.azimuth, view.elevation, view.inplane, view.fov,
+                          fit_distance(pts, view.fov, view.margin))
+
+    def score(self, view: View) -> float:
+        self.evaluations += 1
+        pts = self.articulated(view.magnitude)
+        sil, part = render_masks(pts, self.moving, self.pose(view, pts), self.size,
+                                 with_part=self.targets.part is not None)
+        return mask_score(sil, part, self.targets.object, self.targets.part)
+
+    def initial_margin(self, pose: CameraPose, magnitude: float) -> float:
+        """The margin whose silhouette has the target's area (apparent size ~ 1 / margin)."""
+        view = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov, 1.0, magnitude)
+        sil, _ = render_masks(self.articulated(magnitude), self.moving, self.pose(view), self.size)
+        target = float(self.targets.object.sum())
+        if target <= 0 or sil.sum() == 0:
+            return 1.1
+        return float(np.clip(np.sqrt(sil.sum() / target), *MARGIN_BOUNDS))
+
+
+def _clip(x, motion_type: str) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64).copy()
+    x[1] = np.clip(x[1], -89.0, 89.0)
+    x[3] = np.clip(x[3], *FOV_BOUNDS)
+    x[4] = np.clip(x[4], *MARGIN_BOUNDS)
+    x[5] = np.clip(x[5], 0.0, MAGNITUDE_MAX[motion_type])
+    return x
+
+
+def pattern_search(f, x0, steps, free, min_scale: float = 0.125, max_evals: int = 150):
+    """Maximise ``f`` by coordinate steps: try +/- ``steps[i]`` on each ``free`` coordinate, take
+    the first that improves, halve all steps when none does, stop below ``min_scale`` or after
+    ``max_evals`` calls. Returns (x, f(x))."""
+    x = np.asarray(x0, dtype=np.float64)
+    fx = f(x)
+    scale, evals = 1.0, 1
+    while scale >= min_scale and evals < max_evals:
+        improved = False
+        for i in free:
+            for s in (1.0, -1.0):
+                y = x.copy()
+                y[i] += s * steps[i] * scale
+                fy = f(y)
+                evals += 1
+                if fy > fx + 1e-9:
+                    x, fx, improved = y, fy, True
+                    break
+        if not improved:
+            scale *= 0.5
+    return x, fx
+
+
+def refine_view(scene: ArticulatedScene, view: View, camera: bool = True, magnitude: bool = True,
+                max_evals: int = 150):
+    """Local search from ``view`` over the camera and/or the magnitude; returns (View, score)."""
+    t = scene.motion.type
+    steps = np.concatenate([CAMERA_STEPS, [MAGNITUDE_STEP[t]]])
+    free = ([0, 1, 2, 3, 4] if camera else []) + ([5] if magnitude else [])
+
+    def f(x):
+        return scene.score(View.of(_clip(x, t)))
+    x, fx = pattern_search(f, _clip(view.vector(), t), steps, free, max_evals=max_evals)
+    return View.of(_clip(x, t)), fx
+
+
+def magnitude_sweep(scene: ArticulatedScene, view: View, values) -> tuple:
+    """The best of ``values`` as the magnitude at a fixed camera; returns (View, score)."""
+    best = (view, -np.inf)
+    for m in values:
+        v = View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m))
+        s = scene.score(v)
+        if s > best[1]:
+            best = (v, s)
+    return best
+
+
+def default_magnitudes(motion_type: str, predicted: float) -> np.ndarray:
+    """Magnitudes a sweep tries: the prediction and a spread over the type's usual range."""
+    if motion_type == PRISMATIC:
+        grid = np.array([0.05, 0.12, 0.2, 0.3, 0.45, 0.6])
+    else:
+        grid = np.radians([10.0, 25.0, 40.0, 60.0, 80.0, 100.0, 130.0])
+    return np.unique(np.concatenate([[abs(predicted)], grid]))

@@ -1,0 +1,175 @@
+"""Snap and verify: joint candidates from the part's geometry, snapping the network's joint to
+them, and render-and-compare against the photo's masks (ca2t_core.joint_candidates, snap,
+render_compare, refine)."""
+import numpy as np
+import pytest
+
+from ca2t_core.camera import CameraPose, fit_distance
+from ca2t_core.joint_candidates import BodyGrid, joint_candidates, oriented_box
+from ca2t_core.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion, rotation_matrix
+from ca2t_core.refine import refine
+from ca2t_core.render_compare import foreground_estimate, render_masks, soft_iou
+from ca2t_core.sampling import sample_labeled
+from ca2t_core.snap import snap_motion
+
+# A cabinet in the normalized frame, front at y = -0.3 facing -Y: a hollow body open at the front
+# and two similar doors side by side, the left one hinged at x = -0.4, the right one at x = +0.4.
+LEFT_HINGE, RIGHT_HINGE = -0.4, 0.4
+
+
+def _box(lo, hi):
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, f
+
+
+def cabinet_points(n=6000, seed=0):
+    """(N, 3) points and (N,) part ids: 0 body, 1 left door, 2 right door."""
+    t = 0.02
+    boxes = [([-0.4, 0.28, -0.45], [0.4, 0.3, 0.45], 0),       # back
+             ([-0.4, -0.3, -0.45], [-0.38, 0.3, 0.45], 0),     # left side
+             ([0.38, -0.3, -0.45], [0.4, 0.3, 0.45], 0),       # right side
+             ([-0.4, -0.3, 0.43], [0.4, 0.3, 0.45], 0),        # top
+             ([-0.4, -0.3, -0.45], [0.4, 0.3, -0.43], 0),      # bottom
+             ([-0.38, -0.05, -0.43], [0.38, 0.28, -0.41], 0),  # shelf at the back half
+             ([LEFT_HINGE, -0.3 - t, -0.45], [-0.005, -0.3, 0.45], 1),
+             ([0.005, -0.3 - t, -0.45], [RIGHT_HINGE, -0.3, 0.45], 2)]
+    vs, fs, labels, off = [], [], [], 0
+    for lo, hi, part in boxes:
+        v, f = _box(lo, hi)
+        vs.append(v)
+        fs.append(f + off)
+        labels.append(np.full(len(f), part))
+        off += len(v)
+    return sample_labeled(np.concatenate(vs), np.concatenate(fs), np.concatenate(labels), n,
+                          np.random.default_rng(seed))
+
+
+@pytest.fixture(scope="module")
+def cabinet():
+    return cabinet_points()
+
+
+def tilted(axis, degrees, about):
+    return rotation_matrix(about, np.radians(degrees)) @ np.asarray(axis, float)
+
+
+def on_line(motion, x):
+    """Whether ``motion``'s axis is the vertical line through (x, -0.3 - ..., *) of a door edge."""
+    return abs(abs(motion.axis[2]) - 1.0) < 1e-9 and abs(motion.origin[0] - x) < 0.011
+
+
+# ---- candidates and penetration --------------------------------------------------------------
+def test_frame_aligned_box_of_a_door(cabinet):
+    points, labels = cabinet
+    box = oriented_box(points[labels == 2])
+    assert np.allclose(box.axes, np.eye(3))
+    assert np.allclose(box.center, [0.2025, -0.31, 0.0], atol=0.01)
+
+
+def test_an_inward_swing_penetrates_and_the_outward_one_does_not(cabinet):
+    points, labels = cabinet
+    door, body = points[labels == 1], points[labels != 1]
+    grid = BodyGrid(body, door)
+    outward = MotionParams(REVOLUTE, [0, 0, -1], [LEFT_HINGE, -0.32, 0], np.radians(80))
+    inward = MotionParams(REVOLUTE, [0, 0, 1], [LEFT_HINGE, -0.32, 0], np.radians(80))
+    assert grid.penetration(door, outward) < 0.02
+    assert grid.penetration(door, inward) > 0.3
+    pushed_in = MotionParams(PRISMATIC, [0, 1, 0], [0, 0, 0], 0.3)
+    assert grid.penetration(door, pushed_in) > 0.3
+
+
+# ---- snapping --------------------------------------------------------------------------------
+@pytest.mark.parametrize("about", [[1, 0, 0], [0, 1, 0], [1, 1, 0]])
+def test_a_prediction_tilted_by_30_degrees_snaps_back_to_the_exact_hinge(cabinet, about):
+    points, labels = cabinet
+    door, body = points[labels == 1], points[labels != 1]
+    true = MotionParams(REVOLUTE, [0, 0, -1], [LEFT_HINGE, -0.31, 0.0], np.radians(70)).canonical()
+    pred = MotionParams(REVOLUTE, tilted(true.axis, 30, about), true.origin + [0.05, -0.03, 0.1],
+                        np.radians(62)).canonical()
+    snap = snap_motion(pred, 0.9, joint_candidates(door, body, {REVOLUTE: pred.magnitude}))
+    assert snap.snapped
+    assert np.allclose(snap.motion.axis, true.axis, atol=1e-9)
+    assert on_line(snap.motion, LEFT_HINGE)
+    assert abs(snap.motion.origin[1] - true.origin[1]) < 0.011
+    assert snap.motion.magnitude == pytest.approx(pred.magnitude)
+
+
+@pytest.mark.parametrize("degrees", [30, 60, 90, 120])
+def test_the_hinge_edge_that_would_pass_through_the_body_is_never_chosen(cabinet, degrees):
+    # The prediction's axis (+Z) swings the left door into the cabinet about its outer edge
+    # (where the predicted origin is); about its inner edge the same axis swings it out.
+    points, labels = cabinet
+    door, body = points[labels == 1], points[labels != 1]
+    pred = MotionParams(REVOLUTE, [0, 0, 1], [LEFT_HINGE, -0.31, 0.0], np.radians(degrees))
+    cands = joint_candidates(door, body, {REVOLUTE: pred.magnitude})
+    through = [c for c in cands if c.motion.type == REVOLUTE and c.motion.axis[2] > 0.99
+               and on_line(c.motion, LEFT_HINGE)]
+    assert through and all(c.blocked for c in through)
+    snap = snap_motion(pred, 0.95, cands)
+    assert snap.snapped and not snap.candidate.blocked
+    assert not on_line(snap.motion, LEFT_HINGE)
+    assert snap.motion.axis[2] > 0.99
+
+
+def test_a_part_with_no_candidate_near_the_prediction_keeps_the_raw_prediction(cabinet):
+    points, labels = cabinet
+    door, body = points[labels == 2], points[labels != 2]
+    pred = MotionParams(REVOLUTE, [1, 1, 1], [0.3, -0.4, 0.1], 0.7).canonical()   # 54.7 deg off every box axis
+    snap = snap_motion(pred, 0.9, joint_candidates(door, body))
+    assert not snap.snapped
+    assert np.array_equal(snap.motion.axis, pred.axis) and np.array_equal(snap.motion.origin, pred.origin)
+    assert snap.motion.magnitude == pred.magnitude
+
+
+# ---- render and compare ----------------------------------------------------------------------
+def true_view(points, labels, part, motion, size=128):
+    moving = labels == part
+    articulated = points.copy()
+    articulated[moving] = apply_motion(points[moving], motion)
+    pose = CameraPose(25.0, 20.0, 5.0, 38.0, fit_distance(articulated, 38.0, 1.1))
+    sil, mask = render_masks(articulated, moving, pose, size, radius=2)
+    return pose, sil.astype(np.float32), mask.astype(np.float32)
+
+
+def test_the_renderer_draws_the_opened_door_where_the_camera_sees_it(cabinet):
+    points, labels = cabinet
+    open_right = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0], np.radians(90))
+    pose = CameraPose(0.0, 0.0, 0.0, 40.0, 3.0)  # front view: image right is +X
+    sil, part = render_masks(apply_motion(points, open_right) * (labels == 2)[:, None]
+                             + points * (labels != 2)[:, None], labels == 2, pose, 64)
+    cols = np.flatnonzero(part.any(0))
+    assert cols.min() > 32                          # the right door stays on the image's right
+    assert sil.sum() > part.sum() > 0
+
+
+def test_given_the_true_masks_render_and_compare_picks_the_right_door_and_its_magnitude(cabinet):
+    points, labels = cabinet
+    truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(50)).canonical()
+    pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
+    # The network's guess: the other, similar door, mirrored joint, magnitude 15 deg short,
+    # camera a few degrees off.
+    guess = MotionParams(REVOLUTE, [0, 0, -1], [LEFT_HINGE, -0.31, 0.0], np.radians(35)).canonical()
+    net_pose = CameraPose(pose.azimuth + 6, pose.elevation - 5, pose.inplane + 3, 40.0, 2.2)
+    hyps = refine(points, labels, np.array([0.05, 0.6, 0.5]), np.array([False, True, False]), guess, 0.95,
+                  net_pose, object_mask=obj_mask, part_mask=part_mask, mode="full")
+    best = hyps[0]
+    assert np.array_equal(best.moving_parts, [False, False, True])
+    assert np.allclose(best.motion.axis, truth.axis, atol=1e-9) and on_line(best.motion, RIGHT_HINGE)
+    assert abs(np.degrees(best.motion.magnitude - truth.magnitude)) < 5.0
+    assert len(hyps) > 1 and all(h.score <= best.score for h in hyps[1:])
+    assert any(np.array_equal(h.moving_parts, [False, True, False]) for h in hyps[1:])  # runner-up kept
+
+
+def test_the_foreground_estimate_finds_the_object_on_a_gradient(cabinet):
+    points, labels = cabinet
+    pose = CameraPose(30.0, 15.0, 0.0, 40.0, fit_distance(points, 40.0, 1.1))
+    sil, _ = render_masks(points, labels == 1, pose, 128, radius=2)
+    y = np.linspace(0, 1, 128)[:, None, None]
+    image = (40 + 120 * y + np.zeros((128, 128, 3))).astype(np.float64)
+    image[sil] = [200, 60, 40]
+    image += np.random.default_rng(0).normal(0, 4, image.shape)
+    fg = foreground_estimate(np.clip(image, 0, 255).astype(np.uint8))
+    assert soft_iou(render_masks(points, labels == 1, pose, 64)[0], fg) > 0.8
