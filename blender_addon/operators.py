@@ -110,9 +110,9 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         return active, source, image, path, predictor
 
     @staticmethod
-    def _predict(predictor, image, source, seed):
+    def _predict(predictor, image, source, seed, refine=True):
         return predictor.predict(image, source.vertices, source.triangles,
-                                 face_parts=source.candidates, seed=seed)
+                                 face_parts=source.candidates, seed=seed, refine=bool(refine))
 
     def _finish(self, context, body, source, prediction, path):
         part = apply.apply_prediction(context, body, source, prediction, path)
@@ -148,7 +148,8 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         try:
             body, source, image, path, predictor = self._prepare(context)
             wm.progress_update(1)
-            prediction = self._predict(predictor, image, source, context.scene.ca2t.seed)
+            prediction = self._predict(predictor, image, source, context.scene.ca2t.seed,
+                                       context.scene.ca2t.refine)
             wm.progress_update(2)
             self._finish(context, body, source, prediction, path)
         except Exception as exc:  # noqa: BLE001 - every failure is reported, never a traceback
@@ -167,11 +168,11 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             return self._fail(exc)
         body, source, image, path, predictor = self._state
         self._result = {}
-        seed = context.scene.ca2t.seed
+        seed, refine = context.scene.ca2t.seed, context.scene.ca2t.refine
 
         def work():  # no bpy in here: the arrays were read in the main thread
             try:
-                self._result["prediction"] = self._predict(predictor, image, source, seed)
+                self._result["prediction"] = self._predict(predictor, image, source, seed, refine)
             except Exception as exc:  # reported in the main thread
                 self._result["error"] = exc
 

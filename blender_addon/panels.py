@@ -50,6 +50,7 @@ class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
         row.prop(s, "extrapolate")
         row.prop(s, "loop", toggle=True)
         col.prop(s, "seed")
+        col.prop(s, "refine")
         col.separator()
         label = "Transfer Again" if body is not None else "Transfer Articulation"
         col.operator("object.ca2t_transfer", text=label, icon="CON_PIVOT")

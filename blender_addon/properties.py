@@ -177,6 +177,9 @@ class CA2T_SceneSettings(bpy.types.PropertyGroup):
                                description="Share of the predicted magnitude reached at the moved "
                                            "frame: < 1 interpolates, > 1 extrapolates")
     seed: IntProperty(name="Seed", default=0, min=0, description="Seed of the point sampling")
+    refine: BoolProperty(name="Refine", default=True,
+                         description="Snap the predicted joint to the part's geometry and check the "
+                                     "hypotheses against the photo (render and compare)")
 
 
 classes = (CA2T_PartProbability, CA2T_MergedObject, CA2T_Joint, CA2T_Result, CA2T_SceneSettings)

@@ -135,4 +135,5 @@ def _settings(args) -> dict:
     return {"checkpoint": args.checkpoint, "device": args.device,
             "points_per_part": args.points_per_part, "threshold": args.threshold,
             "frames": tuple(args.frames), "loop": args.loop, "amount": args.amount,
-            "seed": args.seed, "up": getattr(args, "up", "auto")}
+            "seed": args.seed, "up": getattr(args, "up", "auto"),
+            "refine": not getattr(args, "no_refine", False)}

@@ -61,6 +61,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--amount", type=float, default=1.0,
                    help="share of the predicted magnitude at the moved frame (<1 interpolates, >1 extrapolates)")
     p.add_argument("--seed", type=int, default=0, help="seed of the point sampling")
+    p.add_argument("--no-refine", action="store_true",
+                   help="the network's answer as it is: no snapping to the part's geometry, no "
+                        "render-and-compare against the photo")
     p.add_argument("--up", choices=UP_CHOICES, default="auto",
                    help="which axis of the mesh file is up (auto: +Y for OBJ and glTF, as those "
                         "formats define, +Z for PLY and STL, as Blender reads them)")
@@ -92,7 +95,7 @@ def run(args) -> int:
                        checkpoint=args.checkpoint, device=args.device,
                        points_per_part=args.points_per_part, threshold=args.threshold,
                        frames=tuple(args.frames), loop=args.loop, amount=args.amount, seed=args.seed,
-                       up=args.up)
+                       up=args.up, refine=not args.no_refine)
     m = summary["motion"]
     unit = "rad" if m["type"] == "revolute" else "units"
     print(f"{summary['part']}: {m['type']} part of {summary['part_faces']} faces, magnitude "
@@ -223,7 +226,7 @@ def check_mesh(mesh, up="auto") -> None:
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
              points_per_part=0, threshold=0.5, frames=(1, 48), loop=False, amount=1.0, seed=0,
-             predictor=None, up="auto", mjcf=None, urdf_frame="blender") -> dict:
+             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
     Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
@@ -275,6 +278,7 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         s = scene.ca2t
         s.frame_start, s.frame_end = int(frames[0]), int(frames[1])
         s.loop, s.extrapolate, s.seed = bool(loop), float(amount), int(seed)
+        s.refine = bool(refine)
         s.image_path = str(Path(images[0]).resolve())
         from blender_addon import operators  # importable once the add-on is enabled
         if predictor is not None:
