@@ -6,7 +6,8 @@ Meshes: a body and two loose fronts (door, drawer) made of fine triangle grids, 
 requested face count. The model is loaded once before timing (the add-on keeps it loaded); each
 timed call re-runs the operator on the same object, so it includes undoing the earlier result,
 baking the evaluated mesh, the network, the split, the pivot and the keys. "predict" is the
-Predictor alone on the same arrays (point sampling + network), "blender" the rest.
+Predictor alone on the same arrays (point sampling + network, and with refine on the snapping
+and render-and-compare), "blender" the rest; each size is timed with refinement off and on.
 
 Without shipped weights (``ca2t_core/weights/ca2t_net.pt``) and without ``--checkpoint`` an
 untrained network of the ``cpu`` preset's size is used: the same work, arbitrary output.
@@ -89,8 +90,8 @@ def main(argv=None) -> int:
     import torch
     print(f"weights: {checkpoint} (preset {predictor.config.preset}); torch {torch.__version__}, "
           f"{torch.get_num_threads()} threads; Blender {bpy.app.version_string}")
-    print(f"{'faces':>9} {'total ms':>9} {'predict ms':>11} {'blender ms':>11} {'part faces':>11}")
-    for n in args.faces:
+    print(f"{'faces':>9} {'refine':>7} {'total ms':>9} {'predict ms':>11} {'blender ms':>11} {'part faces':>11}")
+    for n, refine in [(n, r) for n in args.faces for r in (False, True)]:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         if str(ROOT) not in sys.path:
             sys.path.insert(0, str(ROOT))
@@ -111,6 +112,7 @@ def main(argv=None) -> int:
         bpy.context.view_layer.objects.active = obj
         obj.select_set(True)
         bpy.context.scene.ca2t.image_path = str(photo)
+        bpy.context.scene.ca2t.refine = refine  # snap + render-and-compare after the network
         image = apply.load_image_array(str(photo))
         bpy.ops.object.ca2t_transfer()  # warm-up on this mesh
         totals, predicts = [], []
@@ -120,13 +122,15 @@ def main(argv=None) -> int:
             totals.append(time.perf_counter() - t0)
             # The network part alone, on the same arrays (the object sits at the origin).
             t0 = time.perf_counter()
-            predictor.predict(image, v, f, seed=0)
+            predictor.predict(image, v, f, seed=0, refine=refine)
             predicts.append(time.perf_counter() - t0)
         total, pred = statistics.median(totals) * 1e3, statistics.median(predicts) * 1e3
-        print(f"{len(f):>9} {total:>9.0f} {pred:>11.0f} {max(total - pred, 0):>11.0f} "
-              f"{len(obj.ca2t.part.data.polygons):>11}", flush=True)
+        print(f"{len(f):>9} {'on' if refine else 'off':>7} {total:>9.0f} {pred:>11.0f} "
+              f"{max(total - pred, 0):>11.0f} {len(obj.ca2t.part.data.polygons):>11}", flush=True)
         if abs(len(f) - 100_000) < 20_000:
-            print(f"  100k faces: total / goal (500 ms): {total / 500.0:.2f}", flush=True)
+            goal = 1000.0 if refine else 500.0
+            print(f"  100k faces, refine {'on' if refine else 'off'}: total / goal ({goal:.0f} ms): "
+                  f"{total / goal:.2f}", flush=True)
     return 0
 
 

@@ -7,20 +7,14 @@ glTF or URDF.
 
 Modules: ``properties`` (what is stored in the .blend), ``apply`` (the bpy side of applying a
 prediction), ``operators``, ``panels``, ``preferences``, ``export``. The library ``ca2t_core``
-(no bpy) is vendored inside the built extension under ``vendor/``; in a source checkout it is the
-repository's own package.
+(no bpy) comes with the built extension as a wheel that Blender installs into its managed
+extension site-packages (``package.py``); in a source checkout it is the repository's own package.
 """
 from __future__ import annotations
 
-import os
 import sys
 
-_VENDOR = os.path.join(os.path.dirname(__file__), "vendor")
-if os.path.isdir(_VENDOR) and _VENDOR not in sys.path:
-    # ca2t_core imports itself by absolute name, so it must be a top-level package.
-    sys.path.insert(0, _VENDOR)
-
-import bpy  # noqa: E402
+import bpy
 
 from . import joint_operators, operators, panels, preferences, properties  # noqa: E402
 
@@ -45,8 +39,24 @@ def register():
         preferences.add_dependency_paths()
 
 
+def _forget_modules() -> None:
+    """Drop this extension's modules and its library from ``sys.modules``, so that enabling it
+    again, or a newer zip installed in the same session, imports the new code (Python would
+    otherwise keep the first ``ca2t_core`` it loaded). Only for the installed extension: in a
+    source checkout the library is the repository's, shared with whatever else imported it."""
+    if not __package__.startswith("bl_ext."):
+        return
+    core = sys.modules.get("ca2t_core")
+    if core is not None and ".local" not in (getattr(core, "__file__", "") or ""):
+        return  # a ca2t_core that Blender's wheels did not install: not ours to drop
+    for name in list(sys.modules):
+        if name == "ca2t_core" or name.startswith("ca2t_core.") or name.startswith(__package__ + "."):
+            del sys.modules[name]
+
+
 def unregister():
     bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
     properties.unregister_properties()
     _unregister_classes()
     operators._PREDICTORS.clear()
+    _forget_modules()

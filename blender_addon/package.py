@@ -3,11 +3,14 @@
 
     python3 build.py addon [--wheels DIR]        (or: python3 blender_addon/package.py ...)
 
-The zip holds the add-on modules at its root (with ``blender_manifest.toml``), the library under
-``vendor/ca2t_core`` (the add-on puts ``vendor`` on ``sys.path``, since ``ca2t_core`` imports itself
-by absolute name) with its shipped weights ``ca2t_core/weights/*``, and, with ``--wheels DIR``,
-every ``.whl`` of DIR under ``wheels/`` listed in the manifest so Blender installs them offline
-(e.g. ``pip download torch pillow --only-binary=:all: --python-version 3.11 -d DIR``).
+The zip holds the add-on modules at its root (with ``blender_manifest.toml``) and the library as
+a wheel, ``wheels/ca2t_core-<version>+<content hash>-py3-none-any.whl`` (its modules and the
+shipped weights ``ca2t_core/weights/*``), listed in the manifest's ``wheels``: Blender installs it
+into its managed extension site-packages and removes it on uninstall, as the extension rules
+require (no add-on touches ``sys.path``). The content hash in the version makes a changed library
+a new wheel, so installing a newer zip replaces it. With ``--wheels DIR``, every ``.whl`` of DIR
+goes under ``wheels/`` too, so Blender installs them offline (e.g. ``pip download torch pillow
+--only-binary=:all: --python-version 3.11 -d DIR``).
 Installable with Edit > Preferences > Get Extensions > Install from Disk, or
 ``blender --command extension install-file -r user_default -e dist/ca2t_articulation-*.zip``.
 
@@ -16,6 +19,9 @@ Standard library only.
 from __future__ import annotations
 
 import argparse
+import base64
+import hashlib
+import io
 import sys
 import tomllib
 import zipfile
@@ -72,6 +78,39 @@ def manifest_text(wheels: list) -> str:
     return text
 
 
+def _version() -> str:
+    text = (ROOT / "pyproject.toml").read_text()
+    return tomllib.loads(text)["project"]["version"] if "[project]" in text else "0.0.0"
+
+
+def core_wheel(files: list) -> tuple:
+    """``(file name, bytes)`` of a pure-Python wheel of ``ca2t_core`` holding ``files``
+    ((source Path, path inside ca2t_core) pairs), versioned ``<project version>+<content hash>``."""
+    digest = hashlib.sha256()
+    for src, rel in files:
+        digest.update(rel.as_posix().encode() + b"\0" + src.read_bytes())
+    version = f"{_version()}+{digest.hexdigest()[:12]}"
+    info = f"ca2t_core-{version}.dist-info"
+    meta = {f"{info}/METADATA": f"Metadata-Version: 2.1\nName: ca2t_core\nVersion: {version}\n",
+            f"{info}/WHEEL": "Wheel-Version: 1.0\nGenerator: ca2t package.py\nRoot-Is-Purelib: true\n"
+                             "Tag: py3-none-any\n",
+            f"{info}/top_level.txt": "ca2t_core\n"}
+    record, buf = [], io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        def put(name, data, method=zipfile.ZIP_DEFLATED):
+            z.writestr(zipfile.ZipInfo(name, (2020, 1, 1, 0, 0, 0)), data, method)
+            sha = base64.urlsafe_b64encode(hashlib.sha256(data).digest()).rstrip(b"=").decode()
+            record.append(f"{name},sha256={sha},{len(data)}")
+        for src, rel in files:
+            big = rel.suffix in WEIGHT_SUFFIXES
+            put(f"ca2t_core/{rel.as_posix()}", src.read_bytes(), zipfile.ZIP_STORED if big else zipfile.ZIP_DEFLATED)
+        for name, text in meta.items():
+            put(name, text.encode())
+        record.append(f"{info}/RECORD,,")
+        z.writestr(zipfile.ZipInfo(f"{info}/RECORD", (2020, 1, 1, 0, 0, 0)), "\n".join(record) + "\n")
+    return f"ca2t_core-{version}-py3-none-any.whl", buf.getvalue()
+
+
 def build(out_dir: Path, wheels_dir: Path | None = None) -> Path:
     manifest = tomllib.loads((HERE / "blender_manifest.toml").read_text())
     wheels = sorted(Path(wheels_dir).glob("*.whl")) if wheels_dir else []
@@ -85,14 +124,13 @@ def build(out_dir: Path, wheels_dir: Path | None = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{manifest['id']}-{manifest['version']}.zip"
     tmp = path.with_suffix(".zip.tmp")
+    core = _files(CORE, lambda r: r.suffix in CORE_SUFFIXES) + [(src, Path("weights") / rel) for src, rel in weights]
+    core_name, core_bytes = core_wheel(core)
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("blender_manifest.toml", manifest_text(wheels))
+        z.writestr("blender_manifest.toml", manifest_text([Path(core_name), *wheels]))
         for src, rel in _files(HERE, lambda r: r.suffix == ".py" and r.name not in ADDON_SKIP):
             z.write(src, rel.as_posix())
-        for src, rel in _files(CORE, lambda r: r.suffix in CORE_SUFFIXES):
-            z.write(src, f"vendor/ca2t_core/{rel.as_posix()}")
-        for src, rel in weights:
-            z.write(src, f"vendor/ca2t_core/weights/{rel.as_posix()}", zipfile.ZIP_STORED)
+        z.writestr(f"wheels/{core_name}", core_bytes, zipfile.ZIP_STORED)
         for w in wheels:
             z.write(w, f"wheels/{w.name}", zipfile.ZIP_STORED)
     tmp.replace(path)
