@@ -8,6 +8,7 @@ lets Esc cancel. Both paths share ``_prepare`` and ``_finish``.
 The predictor (torch model) is loaded once per (checkpoint, device, points, threshold) and kept.
 """
 
+import sys
 import threading
 import traceback
 
@@ -36,11 +37,23 @@ def get_predictor(context):
                              "Preferences > Add-ons > CA2T Articulation and click 'Install "
                              "PyTorch', or set 'Extra site-packages' to a Python 3.11 environment "
                              "that has torch") from None
+        if prefs.device == "cuda" and not torch.cuda.is_available():
+            raise InputError("the device preference is CUDA, but this torch sees no CUDA GPU: choose "
+                             "CPU in the add-on preferences")
         from ca2t_core.model.predictor import Predictor
         _PREDICTORS.clear()  # one model in memory at a time
         _PREDICTORS[key] = Predictor(checkpoint=key[0] or None, device=key[1],
                                      points_per_part=key[2] or None, threshold=key[3])
+    set_threads(prefs)
     return _PREDICTORS[key]
+
+
+def set_threads(prefs) -> None:
+    """Bound torch's threads to the preference (torch's default, every core, fights Blender and
+    whatever else runs for them)."""
+    torch = sys.modules.get("torch")
+    if torch is not None and torch.get_num_threads() != int(prefs.threads):
+        torch.set_num_threads(int(prefs.threads))
 
 
 def set_predictor(context, predictor) -> None:
@@ -50,6 +63,7 @@ def set_predictor(context, predictor) -> None:
            int(prefs.points_per_part), round(float(prefs.threshold), 6))
     _PREDICTORS.clear()
     _PREDICTORS[key] = predictor
+    set_threads(prefs)
 
 
 def _candidate_objects(context):

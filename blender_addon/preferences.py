@@ -47,25 +47,41 @@ def torch_status() -> str:
     return _STATUS["text"]
 
 
+# Every module the add-on imports that Blender does not ship.
+DEPENDENCIES = ("torch", "PIL")
+# What "Install PyTorch" installs: the CPU build of the torch the project pins, and Pillow.
+PINNED = ("torch==2.13.0", "pillow==13.0.0")
+TORCH_INDEX = "https://download.pytorch.org/whl/cpu"
+
+
+def missing_dependencies() -> list:
+    """The modules of ``DEPENDENCIES`` that cannot be imported (no import, only a path scan)."""
+    return [m for m in DEPENDENCIES if m not in sys.modules and importlib.util.find_spec(m) is None]
+
+
 def _torch_status() -> str:
+    missing = missing_dependencies()
+    if missing:
+        names = ", ".join("Pillow" if m == "PIL" else "PyTorch" for m in missing)
+        return f"{names} not found: install below or point to a site-packages folder"
     torch = sys.modules.get("torch")
     if torch is not None:
         cuda = " + CUDA" if torch.cuda.is_available() else ""
-        return f"PyTorch {torch.__version__} loaded (CPU{cuda})"
+        return f"PyTorch {torch.__version__} loaded (CPU{cuda}), Pillow found"
     spec = importlib.util.find_spec("torch")
-    if spec is None:
-        return "PyTorch not found: install it below or point to a site-packages folder"
-    return f"PyTorch found at {os.path.dirname(os.path.dirname(spec.origin or ''))}"
+    return f"PyTorch found at {os.path.dirname(os.path.dirname(spec.origin or ''))}, Pillow found"
 
 
-# Dynamic enum items must stay referenced from Python while Blender shows them.
-_CPU = [("cpu", "CPU", "Run the network on the CPU")]
-_CPU_CUDA = _CPU + [("cuda", "CUDA", "Run the network on the GPU")]
+# Fixed items: a dynamic list (CUDA only once torch is loaded) made a saved CUDA choice come back
+# empty after a restart. Whether CUDA is usable is checked when the model loads.
+_DEVICES = [("cpu", "CPU", "Run the network on the CPU"),
+            ("cuda", "CUDA", "Run the network on the GPU (needs a CUDA build of torch and a GPU)")]
 
 
-def _devices(self, context):
-    torch = sys.modules.get("torch")
-    return _CPU_CUDA if torch is not None and torch.cuda.is_available() else _CPU
+def default_threads() -> int:
+    """Torch threads inside Blender: half the cores, 1 to 4 (more threads than free cores made a
+    prediction several times slower on a loaded machine)."""
+    return max(1, min(4, (os.cpu_count() or 2) // 2))
 
 
 def _paths_changed(self, context):
@@ -81,7 +97,11 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
     checkpoint: StringProperty(
         name="Checkpoint", subtype="FILE_PATH",
         description="CA2T-Net weights (.pt); empty uses the weights shipped with the add-on")
-    device: EnumProperty(name="Device", items=_devices)
+    device: EnumProperty(name="Device", items=_DEVICES, default="cpu")
+    threads: IntProperty(
+        name="CPU threads", default=default_threads(), min=1, max=max(1, os.cpu_count() or 1),
+        description="Threads torch may use for the network inside Blender (default: half the "
+                    "cores, at most 4)")
     points_per_part: IntProperty(
         name="Points per part", default=0, min=0, max=4096,
         description="Points sampled per candidate part (0: the value the weights were trained with)")
@@ -98,6 +118,7 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
         box.prop(self, "site_packages")
         layout.prop(self, "checkpoint")
         layout.prop(self, "device")
+        layout.prop(self, "threads")
         layout.prop(self, "points_per_part")
         layout.prop(self, "threshold")
 
@@ -108,6 +129,7 @@ class _Defaults:
     site_packages = ""
     checkpoint = ""
     device = "cpu"
+    threads = default_threads()
     points_per_part = 0
     threshold = 0.5
 
@@ -127,6 +149,11 @@ class WM_OT_ca2t_install_torch(bpy.types.Operator):
     bl_label = "Install PyTorch"
 
     def execute(self, context):
+        if not getattr(bpy.app, "online_access", True):
+            self.report({"ERROR"}, "Online access is off (Preferences > System > Network > Allow "
+                                   "Online Access): turn it on to install PyTorch, or set 'Extra "
+                                   "site-packages' to an environment with torch")
+            return {"CANCELLED"}
         target = user_site_packages(create=True)
         if not target:
             self.report({"ERROR"}, "The add-on is not installed as an extension; install torch into "
@@ -139,8 +166,8 @@ class WM_OT_ca2t_install_torch(bpy.types.Operator):
             subprocess.run([py, "-m", "ensurepip"], check=False, capture_output=True)
             wm.progress_update(1)
             proc = subprocess.run([py, "-m", "pip", "install", "--upgrade", "--target", target,
-                                   "--index-url", "https://download.pytorch.org/whl/cpu",
-                                   "--extra-index-url", "https://pypi.org/simple", "torch", "pillow"],
+                                   "--index-url", TORCH_INDEX,
+                                   "--extra-index-url", "https://pypi.org/simple", *PINNED],
                                   capture_output=True, text=True)
         finally:
             wm.progress_end()

@@ -560,7 +560,7 @@ def test_preferences_find_torch_and_take_an_extra_site_packages(files, tmp_path)
     from blender_addon import preferences
     prefs = S.fresh_blender(files["checkpoint"])
     preferences._STATUS["time"] = -1e9
-    assert preferences.torch_status() == f"PyTorch {torch.__version__} loaded (CPU)"
+    assert preferences.torch_status() == f"PyTorch {torch.__version__} loaded (CPU), Pillow found"
     extra = tmp_path / "site-packages"
     extra.mkdir()
     prefs.site_packages = str(extra)
