@@ -9,6 +9,12 @@ baking the evaluated mesh, the network, the split, the pivot and the keys. "pred
 Predictor alone on the same arrays (point sampling + network, and with refine on the snapping
 and render-and-compare), "blender" the rest; each size is timed with refinement off and on.
 
+``--batch 100 [--separate 10]``: rows per second of ``ca2t transfer --batch`` over a 100-row list
+(one process, model loaded once; every row writes its glTF, JSON, URDF and MJCF) next to separate
+``ca2t transfer`` processes, one per row; the separate processes are timed on ``--separate`` rows
+and their rate extrapolated to the list (each is independent, so the rate holds). Both include
+start-up, as a user running them would see. The mesh is a 10k-face cabinet (``--faces``' first).
+
 Without shipped weights (``ca2t_core/weights/ca2t_net.pt``) and without ``--checkpoint`` an
 untrained network of the ``cpu`` preset's size is used: the same work, arbitrary output.
 """
@@ -74,7 +80,11 @@ def main(argv=None) -> int:
     p.add_argument("--faces", type=int, nargs="+", default=[10_000, 100_000, 1_000_000])
     p.add_argument("--checkpoint", help="weights to time (default: shipped, else untrained 'cpu' preset)")
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--batch", type=int, default=0, help="rows of a batch to time against separate processes")
+    p.add_argument("--separate", type=int, default=10, help="separate processes timed (then extrapolated)")
     args = p.parse_args(argv)
+    if args.batch:
+        return batch_vs_processes(args)
 
     import bpy
     import addon_utils  # (only importable once bpy is)
@@ -131,6 +141,45 @@ def main(argv=None) -> int:
             goal = 1000.0 if refine else 500.0
             print(f"  100k faces, refine {'on' if refine else 'off'}: total / goal ({goal:.0f} ms): "
                   f"{total / goal:.2f}", flush=True)
+    return 0
+
+
+def batch_vs_processes(args) -> int:
+    """Rows/s of one ``--batch`` process against one ``ca2t transfer`` process per row."""
+    import subprocess
+
+    from PIL import Image
+
+    from ca2t_core.articulated import Mesh
+    from ca2t_core.objfile import write_obj
+    tmp = Path(tempfile.mkdtemp(prefix="ca2t_bench_batch_"))
+    v, f = test_mesh(args.faces[0])
+    # OBJ files are Y up: (x, y, z) of the canonical frame is written (x, z, -y).
+    write_obj(tmp / "mesh.obj", Mesh(np.stack([v[:, 0], v[:, 2], -v[:, 1]], 1), f,
+                                     np.zeros(len(f), np.int32), []))
+    Image.fromarray((np.random.default_rng(0).uniform(0, 255, (256, 256, 3))).astype(np.uint8)).save(tmp / "photo.png")
+    (tmp / "list.csv").write_text("mesh,image\n" + "mesh.obj,photo.png\n" * args.batch)
+    base = [sys.executable, "-m", "ca2t_core", "transfer"]
+    ck = ["--checkpoint", args.checkpoint] if args.checkpoint else []
+    t0 = time.perf_counter()
+    proc = subprocess.run(base + ["--batch", str(tmp / "list.csv"), "--out", str(tmp / "batch")] + ck,
+                          cwd=ROOT, capture_output=True, text=True)
+    batch_s = time.perf_counter() - t0
+    ok = proc.stdout.count('"status": "ok"')
+    print(f"batch: {ok}/{args.batch} rows ok in {batch_s:.1f} s: {args.batch / batch_s:.2f} rows/s "
+          f"(one process, {len(f)} faces per mesh)", flush=True)
+    t0 = time.perf_counter()
+    for k in range(args.separate):
+        out = tmp / f"sep{k}"
+        proc = subprocess.run(base + ["--mesh", str(tmp / "mesh.obj"), "--image", str(tmp / "photo.png"),
+                                      "--out", str(out / "r.glb"), "--json", str(out / "r.json"),
+                                      "--urdf", str(out / "urdf"), "--mjcf", str(out / "mjcf")] + ck,
+                              cwd=ROOT, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+    sep_s = (time.perf_counter() - t0) / args.separate
+    print(f"separate processes: {sep_s:.2f} s each ({args.separate} timed): {1 / sep_s:.2f} rows/s, "
+          f"{args.batch} rows would take {sep_s * args.batch:.0f} s", flush=True)
+    print(f"batch / separate: {sep_s * args.batch / batch_s:.1f}x faster", flush=True)
     return 0
 
 

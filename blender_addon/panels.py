@@ -120,6 +120,7 @@ class VIEW3D_PT_ca2t_export(_ResultPanel, bpy.types.Panel):
         row = self.layout.row(align=True)
         row.operator("export_scene.ca2t_gltf", text="glTF (.glb)", icon="EXPORT")
         row.operator("export_scene.ca2t_urdf", text="URDF", icon="EXPORT")
+        row.operator("export_scene.ca2t_mjcf", text="MJCF", icon="EXPORT")
 
 
 classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_parts,
