@@ -568,5 +568,5 @@ def test_preferences_find_torch_and_take_an_extra_site_packages(files, tmp_path)
         assert str(extra) in sys.path
     finally:
         sys.path.remove(str(extra))
-    devices = [item[0] for item in preferences._devices(prefs, bpy.context)]
-    assert devices == (["cpu", "cuda"] if torch.cuda.is_available() else ["cpu"])
+    devices = [item.identifier for item in prefs.bl_rna.properties["device"].enum_items]
+    assert devices == ["cpu", "cuda"]  # fixed, so a saved choice survives; checked at load time
