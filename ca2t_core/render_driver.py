@@ -130,14 +130,55 @@ class _Chunk:
         events.put((self, "exit", self.proc.returncode))
 
 
+def resolve_paths(args) -> None:
+    """Make ``--objects`` and ``--out`` absolute against the caller's folder: Blender runs in the
+    checkout, where a relative path would name another place."""
+    for name in ("objects", "out"):
+        if getattr(args, name, None):
+            setattr(args, name, os.path.abspath(os.path.expanduser(getattr(args, name))))
+
+
+def check_dataset(args, names: list) -> None:
+    """Refuse an ``--out`` that is the objects folder (or in it) or a file, an objects folder with
+    no object in it, and adding to a dataset rendered with another seed or resolution (the
+    samples would silently mix)."""
+    objects, out = Path(args.objects), Path(args.out)
+    if out == objects or objects in out.parents:
+        raise InputError(f"--out {out} is inside --objects {objects}; write the dataset to its own folder")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out} is a file; give a folder for the dataset")
+    if not names:
+        raise InputError(f"--objects {objects} holds no object folders; give the folder that "
+                         "`ca2t generate --out` wrote")
+    samples = out / "samples"
+    done = sorted(samples.glob("*.json")) if samples.is_dir() else []
+    for path in done[:1]:
+        import json
+        try:
+            d = json.loads(path.read_text())
+            sid = path.stem
+            expected = rp.sample_seed(args.seed, d["object"], int(sid.rsplit("_", 1)[1]))
+        except (ValueError, KeyError, IndexError, OSError):
+            continue  # an unreadable sample is the renderer's to redo
+        if int(d.get("seed", expected)) != expected:
+            raise InputError(f"--out {out} was rendered with another --seed; use that seed to "
+                             "resume it, or write to a new folder")
+        if "resolution" in d and int(d["resolution"]) != int(args.resolution):
+            raise InputError(f"--out {out} was rendered at {d['resolution']} px, not --resolution "
+                             f"{args.resolution}; use the same resolution to resume it, or a new folder")
+
+
 def render(args) -> dict:
     """Run the whole render of this shard; returns a summary dict (rendered, failed, seconds)."""
     if args.per_object is None or args.objects is None:
         raise InputError("ca2t render needs --objects DIR and --per-object K (or --splits-only)")
     if args.per_object < 1:
         raise InputError("--per-object must be at least 1")
+    resolve_paths(args)
     shard_i, shard_n = rp.parse_shard(args.shard)
-    names = rp.shard_objects(rp.list_object_folders(args.objects), shard_i, shard_n)
+    every = rp.list_object_folders(args.objects)
+    check_dataset(args, every)
+    names = rp.shard_objects(every, shard_i, shard_n)
     base = blender_command(args.blender, args.use_bpy_module) + script_arguments(args, ["--no-splits"])
     Path(args.out, "samples").mkdir(parents=True, exist_ok=True)
     pending, finished = _pending_chunks(args, names)
@@ -190,6 +231,7 @@ def render(args) -> dict:
 
 
 def run(args) -> int:
+    resolve_paths(args)
     if args.splits_only:
         splits = rp.write_splits(args.out, args.seed)
         n = len(splits["i_split"]["train"]) + len(splits["i_split"]["val"])
