@@ -55,7 +55,7 @@ def test_add_joint_splits_another_part_with_its_own_action(result):
         np.testing.assert_allclose(end, apply_motion(rest, motion), atol=1e-4)
 
 
-def test_the_panel_edits_any_joint_and_undo_removes_the_added_one(result):
+def test_the_panel_edits_any_joint_and_the_others_keep_their_keys(result):
     body = result["body"]
     r = body.ca2t
     assert bpy.ops.object.ca2t_select_joint(index=0) == {"FINISHED"}
@@ -113,3 +113,21 @@ def test_revert_rejoins_every_part(result):
     assert bpy.ops.object.ca2t_revert() == {"FINISHED"}
     assert len(body.data.polygons) == result["n"] and not len(body.ca2t.joints)
     assert [o.name for o in bpy.data.objects] == [body.name]
+
+
+def test_undo_takes_back_the_added_joint_in_one_step(tmp_path):
+    S.fresh_blender(S.tiny_checkpoint(tmp_path / "tiny.pt", seed=2))
+    bpy.context.scene.ca2t.image_path = str(S.write_photo(tmp_path / "a.png", seed=1))
+    obj = S.mesh_object(bpy, S.cabinet().mesh())
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    name, faces, first = obj.name, len(obj.data.polygons), obj.ca2t.part.name
+    bpy.ops.ed.undo_push(message="one joint")
+    assert bpy.ops.object.ca2t_add_joint("EXEC_DEFAULT", True) == {"FINISHED"}
+    assert len(bpy.data.objects[name].ca2t.joints) == 2
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    body = bpy.data.objects[name]
+    assert len(body.ca2t.joints) == 1 and body.ca2t.part.name == first
+    assert len(body.data.polygons) == faces
+    assert sorted(o.name for o in bpy.data.objects) == sorted([name, first, f"{name}_axis"])
