@@ -23,12 +23,26 @@ from . import apply, export, preferences
 _PREDICTORS: dict = {}
 
 
-def get_predictor(context):
-    """The cached ``Predictor`` for the current preferences (loads the weights once)."""
+_RUNNING: list = []  # the transfer running in the background (at most one)
+
+
+def predictor_key(context) -> tuple:
+    """``(key, threads)`` of the predictor the current preferences ask for (main thread)."""
     prefs = preferences.get(context)
     preferences.add_dependency_paths(prefs.site_packages)
     key = (bpy.path.abspath(prefs.checkpoint) if prefs.checkpoint else "", prefs.device,
            int(prefs.points_per_part), round(float(prefs.threshold), 6))
+    return key, int(prefs.threads)
+
+
+def get_predictor(context):
+    """The cached ``Predictor`` for the current preferences (loads the weights once)."""
+    return load_predictor(*predictor_key(context))
+
+
+def load_predictor(key: tuple, threads: int):
+    """The cached ``Predictor`` for ``key``, loaded (torch import, weights) when needed. No bpy:
+    the interactive transfer calls it from its worker thread, so the UI does not freeze."""
     if key not in _PREDICTORS:
         try:
             import torch  # noqa: F401  (a clear message when it is missing)
@@ -37,23 +51,23 @@ def get_predictor(context):
                              "Preferences > Add-ons > CA2T Articulation and click 'Install "
                              "PyTorch', or set 'Extra site-packages' to a Python 3.11 environment "
                              "that has torch") from None
-        if prefs.device == "cuda" and not torch.cuda.is_available():
+        if key[1] == "cuda" and not torch.cuda.is_available():
             raise InputError("the device preference is CUDA, but this torch sees no CUDA GPU: choose "
                              "CPU in the add-on preferences")
         from ca2t_core.model.predictor import Predictor
         _PREDICTORS.clear()  # one model in memory at a time
         _PREDICTORS[key] = Predictor(checkpoint=key[0] or None, device=key[1],
                                      points_per_part=key[2] or None, threshold=key[3])
-    set_threads(prefs)
+    set_threads(threads)
     return _PREDICTORS[key]
 
 
-def set_threads(prefs) -> None:
+def set_threads(threads: int) -> None:
     """Bound torch's threads to the preference (torch's default, every core, fights Blender and
     whatever else runs for them)."""
     torch = sys.modules.get("torch")
-    if torch is not None and torch.get_num_threads() != int(prefs.threads):
-        torch.set_num_threads(int(prefs.threads))
+    if torch is not None and torch.get_num_threads() != int(threads):
+        torch.set_num_threads(int(threads))
 
 
 def set_predictor(context, predictor) -> None:
@@ -63,7 +77,7 @@ def set_predictor(context, predictor) -> None:
            int(prefs.points_per_part), round(float(prefs.threshold), 6))
     _PREDICTORS.clear()
     _PREDICTORS[key] = predictor
-    set_threads(prefs)
+    set_threads(prefs.threads)
 
 
 def _candidate_objects(context):
@@ -95,6 +109,9 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
+        if _RUNNING:
+            cls.poll_message_set("A transfer is running: wait for it, or press Esc to cancel it")
+            return False
         if context.mode != "OBJECT":
             cls.poll_message_set("Switch to Object Mode first")
             return False
@@ -105,9 +122,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         return True
 
     # -- shared steps ---------------------------------------------------------------------------
-    def _prepare(self, context):
+    def _prepare(self, context, load=True):
         """Check the inputs, undo an earlier result, bake the mesh; returns (body, source,
-        image array, image path, predictor)."""
+        image array, image path, predictor); with ``load=False`` the predictor's
+        ``predictor_key`` instead, for the worker thread to load."""
         active, others = _candidate_objects(context)
         if active is None or active.type != "MESH":
             raise InputError("select the mesh object to animate (the object at rest) and make it active")
@@ -115,7 +133,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         image = apply.load_image_array(path)
         if len(active.data.polygons) == 0 and active.ca2t.role != "BODY":
             raise InputError(f"'{active.name}' has no faces; transfer needs a surface mesh")
-        predictor = get_predictor(context)
+        predictor = get_predictor(context) if load else predictor_key(context)
         for obj in [active, *others]:
             apply.revert(obj)  # running again replaces the earlier result
         # Other selected meshes are candidate parts: copies are joined, the objects stay as they are.
@@ -177,15 +195,16 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         if context.window is None:  # no event loop (background mode): nothing to keep responsive
             return self.execute(context)
         try:
-            self._state = self._prepare(context)
+            self._state = self._prepare(context, load=False)
         except (CA2TError, ValueError) as exc:
             return self._fail(exc)
-        body, source, image, path, predictor = self._state
+        body, source, image, path, key = self._state
         self._result = {}
         seed, refine = context.scene.ca2t.seed, context.scene.ca2t.refine
 
-        def work():  # no bpy in here: the arrays were read in the main thread
+        def work():  # no bpy in here: the arrays and the preferences were read in the main thread
             try:
+                predictor = load_predictor(*key)  # torch and the weights load here, off the UI
                 self._result["prediction"] = self._predict(predictor, image, source, seed, refine)
             except Exception as exc:  # reported in the main thread
                 self._result["error"] = exc
@@ -198,9 +217,12 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         wm.progress_begin(0, 100)
         wm.modal_handler_add(self)
         context.workspace.status_text_set("CA2T: predicting the articulation... (Esc to cancel)")
+        _RUNNING.append(self)  # Transfer is greyed out until this run ends
         return {"RUNNING_MODAL"}
 
     def _end_modal(self, context):
+        if self in _RUNNING:
+            _RUNNING.remove(self)
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
@@ -215,6 +237,12 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             return {"PASS_THROUGH"}
         self._ticks += 1
         context.window_manager.progress_update(min(95, self._ticks))
+        if not (apply._alive(body) and body.name in context.scene.objects):
+            # The body was deleted, or the step undone (undo rebuilds every datablock).
+            self._end_modal(context)
+            self.report({"ERROR"}, "the object went away while the transfer ran (deleted or "
+                                   "undone); nothing was changed")
+            return {"CANCELLED"}
         if self._thread.is_alive():
             return {"RUNNING_MODAL"}
         self._end_modal(context)
@@ -251,9 +279,11 @@ class OBJECT_OT_ca2t_revert(_ResultOperator, bpy.types.Operator):
 
     def execute(self, context):
         body = self.body(context)
+        part = body.ca2t.part.name if body.ca2t.part is not None else "the part"
         apply.revert(body)
         context.view_layer.objects.active = body
         body.select_set(True)
+        self.report({"INFO"}, f"'{body.name}' is back as it was before Transfer ({part} rejoined)")
         return {"FINISHED"}
 
 
@@ -265,8 +295,14 @@ class OBJECT_OT_ca2t_flip(_ResultOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        r = self.body(context).ca2t
+        body = self.body(context)
+        r = body.ca2t
+        if r.part is None:
+            self.report({"ERROR"}, f"the part of '{body.name}' was deleted: Revert, then run Transfer again")
+            return {"CANCELLED"}
         r.axis = [-a for a in r.axis]  # the update callback re-keys
+        self.report({"INFO"}, f"'{r.part.name}' now moves the other way (axis "
+                              f"{tuple(round(a, 3) for a in r.axis)})")
         return {"FINISHED"}
 
 
@@ -286,14 +322,21 @@ class OBJECT_OT_ca2t_reset(_ResultOperator, bpy.types.Operator):
         from ca2t_core.motion import MotionParams
         body = self.body(context)
         r = body.ca2t
-        motion = MotionParams.from_dict(json.loads(r.prediction_json)["motion"]).canonical()
-        # The pivot goes back to the point of the predicted axis next to the part.
         part = r.part
+        if part is None:  # deleted by hand since Transfer
+            self.report({"ERROR"}, f"the part of '{body.name}' was deleted: Revert, then run Transfer again")
+            return {"CANCELLED"}
+        motion = MotionParams.from_dict(json.loads(r.prediction_json)["motion"]).canonical()
+        edited = (r.motion_type != motion.type or not np.allclose(r.axis, motion.axis, atol=1e-6)
+                  or not np.isclose(r.magnitude, motion.magnitude))
+        # The pivot goes back to the point of the predicted axis next to the part.
         local = np.array([v.co for v in part.data.vertices]) + np.array(r.mesh_pivot)
         with apply.suspended_updates():
             r.motion_type, r.axis, r.magnitude = motion.type, motion.axis, motion.magnitude
             r.pivot = plan.pivot_point(motion, local)
         apply.rekey(body, context.scene)
+        self.report({"INFO"}, f"'{part.name}' has the predicted motion again" +
+                    (" (your edits are undone)" if edited else " (it was not edited)"))
         return {"FINISHED"}
 
 
