@@ -82,8 +82,12 @@ def script_arguments(args, extra=()) -> list:
            "--seed", str(args.seed), "--resolution", str(args.resolution), "--shard", str(args.shard),
            "--engine", args.engine, "--samples", str(args.samples), "--aa", args.aa,
            "--magnitude-range", repr(float(args.magnitude_range[0])), repr(float(args.magnitude_range[1]))]
-    if args.masks:
-        out.append("--masks")
+    out.append("--masks" if args.masks else "--no-masks")
+    out += ["--joint-swap", repr(float(args.joint_swap))]
+    if args.all_joints:
+        out.append("--all-joints")
+    if args.photo:
+        out.append("--photo")
     return out + list(extra)
 
 

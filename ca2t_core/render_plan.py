@@ -34,6 +34,7 @@ import numpy as np
 from .camera import CameraPose, fit_distance, sample_camera_pose
 from .errors import CA2TError, InputError
 from .frame import Normalization
+from .joint_options import allowed_joints
 from .motion import MotionParams
 from .sampling import sample_object, sample_per_part
 
@@ -100,7 +101,18 @@ def add_render_arguments(p: argparse.ArgumentParser, required: bool = True) -> N
                    "the near-closed tenth)")
     p.add_argument("--aa", default="OFF", choices=AA_CHOICES, help="Workbench anti-aliasing (default OFF: "
                    "2-3x faster here; every image gets a slight blur instead)")
-    p.add_argument("--masks", action="store_true", help="also write samples/<id>_mask.png (object alpha)")
+    p.add_argument("--masks", action=argparse.BooleanOptionalAction, default=True,
+                   help="write samples/<id>_mask.png: 0 background, 1 static object, 2 moving part "
+                   "(default on)")
+    p.add_argument("--photo", action="store_true",
+                   help="Cycles only: photo-like images, a ground plane that catches shadows, brighter "
+                   "environment light and bump-textured materials")
+    p.add_argument("--joint-swap", type=float, default=cfg.joint_swap_share, metavar="P",
+                   help="share of the images whose moving part gets another joint its geometry allows "
+                   f"(default {cfg.joint_swap_share}): the same mesh is seen with different joints")
+    p.add_argument("--all-joints", action="store_true",
+                   help="the swap set: image k of an object shows its k-th (part, allowed joint) pair; "
+                   "--per-object caps the count")
 
 
 # ---- which objects a process renders -------------------------------------------------------------
@@ -342,6 +354,65 @@ def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
     return k[0] * p[:, :-2] + k[1] * p[:, 1:-1] + k[2] * p[:, 2:]
 
 
+# ---- masks ---------------------------------------------------------------------------------------
+
+MASK_BACKGROUND, MASK_STATIC, MASK_MOVING = 0, 1, 2
+
+
+def label_mask(prepared: "PreparedObject", plan: "SamplePlan", alpha: np.ndarray = None,
+               points_per_pixel: float = 3.0) -> np.ndarray:
+    """(R, R) uint8 labels of a sample's image: 0 background, 1 static object, 2 moving part.
+
+    The articulated surface is sampled densely (area-weighted, ``points_per_pixel`` times the
+    image's pixel count), projected with the sample's camera and z-buffered, so a part hidden
+    behind the body is not labelled. ``alpha`` (R, R) uint8, the render's coverage, makes the
+    object's outline exact: labels outside it are dropped and pixels inside it without a point
+    take the label of their neighbours.
+    """
+    res = int(plan.resolution)
+    rng = np.random.default_rng(derive_seed(plan.seed, "mask"))
+    moving, matrix = set(plan.moving_links), plan.motion_matrix()
+    tris, labels = [], []
+    for link, v in zip(prepared.obj.links, prepared.vertices):
+        f = np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3)
+        if not len(f):
+            continue
+        t = v[f]
+        if link.name in moving:
+            t = t @ matrix[:3, :3].T + matrix[:3, 3]
+        tris.append(t)
+        labels.append(np.full(len(f), MASK_MOVING if link.name in moving else MASK_STATIC, np.uint8))
+    t, lab = np.concatenate(tris), np.concatenate(labels)
+    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    n = int(points_per_pixel * res * res)
+    face = rng.choice(len(t), size=n, p=area / area.sum())
+    r1, r2 = rng.random(n), rng.random(n)
+    s1 = np.sqrt(r1)
+    pts = (t[face, 0] * (1 - s1)[:, None] + t[face, 1] * (s1 * (1 - r2))[:, None]
+           + t[face, 2] * (s1 * r2)[:, None])
+    uv, depth = plan.pose.project(pts, res, res)
+    ok = np.isfinite(uv).all(1) & (uv[:, 0] >= 0) & (uv[:, 0] < res) & (uv[:, 1] >= 0) & (uv[:, 1] < res)
+    px = uv[ok].astype(np.int64)
+    pix = px[:, 1] * res + px[:, 0]
+    order = np.lexsort((depth[ok], pix))  # by pixel, nearest first
+    first = np.unique(pix[order], return_index=True)[1]
+    out = np.zeros(res * res, np.uint8)
+    out[pix[order][first]] = lab[face[ok]][order][first]
+    out = out.reshape(res, res)
+    if alpha is not None:
+        inside = np.asarray(alpha) > 127
+        out[~inside] = MASK_BACKGROUND
+        for _ in range(4):  # fill pinholes from the 4-neighbours (moving wins ties)
+            hole = inside & (out == MASK_BACKGROUND)
+            if not hole.any():
+                break
+            p = np.pad(out, 1)
+            nb = np.maximum.reduce([p[:-2, 1:-1], p[2:, 1:-1], p[1:-1, :-2], p[1:-1, 2:]])
+            out[hole] = nb[hole]
+        out[inside & (out == MASK_BACKGROUND)] = MASK_STATIC
+    return out
+
+
 # ---- one sample ----------------------------------------------------------------------------------
 
 @dataclass
@@ -391,12 +462,29 @@ class SamplePlan:
         }
 
 
-def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolution: int = None) -> SamplePlan:
+def joint_pairs(prepared: PreparedObject, seed: int) -> list:
+    """Every (link, joint) a sample of the swap set may show: each candidate part with every
+    joint its geometry allows (``joint_options.allowed_joints``), limits drawn once per object."""
+    rng = np.random.default_rng(derive_seed(seed, prepared.name, "joint_pairs"))
+    return [(link, j) for link, j0 in prepared.candidates for j in allowed_joints(prepared.obj, j0, rng)]
+
+
+def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolution: int = None,
+                all_joints: bool = False) -> SamplePlan:
     """Sample ``index`` of an object: moving part, joint value, camera and look, from
-    ``sample_seed(seed, object, index)`` alone. ``config``: magnitude, camera ranges, resolution."""
+    ``sample_seed(seed, object, index)`` alone. ``config``: magnitude, camera ranges, resolution,
+    ``joint_swap_share`` (the share of samples whose part gets another joint its geometry
+    allows). ``all_joints``: sample ``index`` shows the ``index``-th of :func:`joint_pairs`."""
     s = sample_seed(seed, prepared.name, index)
     rng = np.random.default_rng(s)
-    link, joint = prepared.candidates[int(rng.integers(len(prepared.candidates)))]
+    if all_joints:
+        pairs = joint_pairs(prepared, seed)
+        link, joint = pairs[index % len(pairs)]
+    else:
+        link, joint = prepared.candidates[int(rng.integers(len(prepared.candidates)))]
+        if rng.random() < float(getattr(config, "joint_swap_share", 0.0)):
+            options = allowed_joints(prepared.obj, joint, rng)
+            joint = options[int(rng.integers(len(options)))]
     value, share = sample_joint_value(joint, rng, config.magnitude_range)
     norm = prepared.normalization
     motion = norm.motion_to_normalized(joint.motion(value))

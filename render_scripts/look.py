@@ -129,3 +129,38 @@ class CyclesLights:
         a = lights["ambient"]
         self.background.inputs["Color"].default_value = (a, a, a, 1.0)
         self.background.inputs["Strength"].default_value = 1.0
+
+
+# ---- photo-like Cycles renders (``--photo``) --------------------------------------------------
+def ground_plane(scene):
+    """A large plane that only catches shadows (Cycles' shadow catcher): the shadows land in the
+    film's alpha and so on the composited background."""
+    mesh = bpy.data.meshes.new("ca2t_ground")
+    s = 50.0
+    mesh.from_pydata([(-s, -s, 0.0), (s, -s, 0.0), (s, s, 0.0), (-s, s, 0.0)], [], [(0, 1, 2, 3)])
+    ob = bpy.data.objects.new("ca2t_ground", mesh)
+    scene.collection.objects.link(ob)
+    ob.is_shadow_catcher = True
+    return ob
+
+
+def photo_light(lights: "CyclesLights", given: dict) -> None:
+    """Environment-like light: a brighter, slightly tinted world on top of the suns."""
+    a = float(given["ambient"])
+    lights.background.inputs["Color"].default_value = (0.35 + a, 0.37 + a, 0.42 + a, 1.0)
+    lights.background.inputs["Strength"].default_value = 0.8
+
+
+def bump_materials(object_scene) -> None:
+    """A noise bump on every material (once per material): surfaces that are not perfectly flat."""
+    for mat in (m for mats in object_scene.materials for m in mats):
+        node = _principled(mat)
+        if node is None or node.inputs["Normal"].is_linked:
+            continue
+        nodes, links = mat.node_tree.nodes, mat.node_tree.links
+        noise = nodes.new("ShaderNodeTexNoise")
+        noise.inputs["Scale"].default_value = 40.0
+        bump = nodes.new("ShaderNodeBump")
+        bump.inputs["Strength"].default_value = 0.15
+        links.new(noise.outputs["Fac"], bump.inputs["Height"])
+        links.new(bump.outputs["Normal"], node.inputs["Normal"])

@@ -77,8 +77,11 @@ class Renderer:
             self.lights = look.WorkbenchLights(self.scene, tmp_dir)
         else:
             self.lights = look.CyclesLights(self.scene, rp.MAX_LIGHTS)
+        self.ground = look.ground_plane(self.scene) if getattr(args, "photo", False) else None
         self.render_info = {"engine": args.engine, "samples": args.samples if args.engine == "cycles" else 0,
                             "aa": args.aa if args.engine == "workbench" else ""}
+        if self.ground is not None:
+            self.render_info["photo"] = True
 
     def render(self, objscene, plan):
         """(H, W, 4) uint8 RGBA of one planned sample, transparent film."""
@@ -89,17 +92,28 @@ class Renderer:
             self.lights.apply(plan.look["lights"], plan.look["specular"])
         else:
             self.lights.apply(plan.look["lights"], self.camera.rotation())
+        if self.ground is not None:
+            # the object stands on the plane: its lowest articulated point (a door hinged at the
+            # bottom may swing below the rest state's floor)
+            low = min(objscene.lowest(plan)) - 1e-3
+            self.ground.location = (0.0, 0.0, low)
+            # a camera below the floor would see the plane's underside hide the object
+            self.ground.hide_render = bool(plan.pose.location()[2] < low + 0.05)
+            look.photo_light(self.lights, plan.look["lights"])
+            look.bump_materials(objscene)
         return renderer.render_rgba(self.scene, self.tmp_dir)
 
 
-def finish_sample(samples_dir: str, plan, rgba, render_info: dict, masks: bool) -> str:
+def finish_sample(samples_dir: str, prepared, plan, rgba, render_info: dict, masks: bool) -> str:
     """Background, blur, noise, PNG encoding and the atomic commit of one rendered sample.
 
     Runs on a writer thread while Blender renders the next image: numpy and zlib release the GIL.
     """
     rgb = rp.composite(rgba, plan.look, rp.derive_seed(plan.seed, "noise"))
-    writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info),
-                         rgba[..., 3] if masks else None)
+    # photo-like renders hold shadows in the alpha: the mask is then the z-buffered points alone
+    alpha = None if render_info.get("photo") else rgba[..., 3]
+    mask = rp.label_mask(prepared, plan, alpha, 6.0 if alpha is None else 3.0) if masks else None
+    writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info), mask)
     return plan.id
 
 
@@ -109,7 +123,8 @@ def render_objects(args) -> list:
     from ca2t_core.partnet import load_object
 
     config = dataclasses.replace(Config(), resolution=args.resolution,
-                                 magnitude_range=tuple(args.magnitude_range))
+                                 magnitude_range=tuple(args.magnitude_range),
+                                 joint_swap_share=float(args.joint_swap))
     shard_i, shard_n = rp.parse_shard(args.shard)
     names = rp.shard_objects(rp.list_object_folders(args.objects), shard_i, shard_n)
     if args.range:
@@ -135,7 +150,10 @@ def render_objects(args) -> list:
                 prepared = rp.PreparedObject.from_object(obj, name, config.min_part_area)
                 if not rp.object_files_done(args.out, name):
                     rp.write_object_files(args.out, prepared, args.seed)
-                plans = [rp.plan_sample(prepared, k, args.seed, config, args.resolution) for k in todo]
+                if args.all_joints:  # the swap set: one image per (part, allowed joint) pair
+                    todo = [k for k in todo if k < len(rp.joint_pairs(prepared, args.seed))]
+                plans = [rp.plan_sample(prepared, k, args.seed, config, args.resolution, args.all_joints)
+                         for k in todo]
             except (CA2TError, ValueError) as exc:
                 failures.append((name, str(exc)))
                 emit("failed", f"{name}\t{exc}".replace("\n", " "))
@@ -150,7 +168,7 @@ def render_objects(args) -> list:
                     rgba = renderer_.render(objscene, plan)
                     if pending is not None:  # at most one sample in flight: bounded memory
                         emit("done", pending.result())
-                    pending = pool.submit(finish_sample, samples_dir, plan, rgba, renderer_.render_info,
+                    pending = pool.submit(finish_sample, samples_dir, prepared, plan, rgba, renderer_.render_info,
                                           args.masks)
             finally:
                 objscene.remove()

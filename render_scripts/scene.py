@@ -127,6 +127,17 @@ class ObjectScene:
         for link, ob in zip(self.prepared.obj.links, self.objects):
             ob.matrix_world = moved if link.name in moving_links else IDENTITY
 
+    def lowest(self, plan) -> list:
+        """Per link, the lowest z of its vertices in the sample's articulated state."""
+        m = np.asarray(plan.motion_matrix())
+        moving = set(plan.moving_links)
+        out = []
+        for link, v in zip(self.prepared.obj.links, self.prepared.vertices):
+            if len(v):
+                z = (v @ m[:3, :3].T + m[:3, 3])[:, 2] if link.name in moving else v[:, 2]
+                out.append(float(z.min()))
+        return out
+
     def remove(self) -> None:
         """Delete every datablock this object made (keeps a long-running process's memory flat)."""
         for ob, mats in zip(self.objects, self.materials):

@@ -246,7 +246,7 @@ def test_same_seed_gives_the_same_objects_whatever_the_count():
 
 def test_sixty_objects_of_seed_one_cover_every_category_and_both_motion_types():
     objs = list(generate(60, seed=1))
-    assert {o.category for o in objs} == set(CATEGORIES)
+    assert {o.category for o in objs} == set(CATEGORIES) | {"Assembly"}
     types = {j.type for o in objs for j in o.joints}
     assert {"revolute", "prismatic"} <= types
     # most objects have two moving parts of similar size, so only the image tells which moved

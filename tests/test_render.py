@@ -70,10 +70,12 @@ def objects_dir(tmp_path_factory):
     return root
 
 
-def ca2t_render(objects, out, *extra):
+def ca2t_render(objects, out, *extra, swap="0"):
+    # joints as the objects store them (the negative control below needs the lift's own slide);
+    # the swapped joints have their own test
     return subprocess.run([sys.executable, "-m", "ca2t_core", "render", "--objects", str(objects),
                            "--out", str(out), "--per-object", str(PER_OBJECT), "--seed", str(SEED),
-                           "--masks", "--magnitude-range", "0.6", "1.0", *extra],
+                           "--masks", "--magnitude-range", "0.6", "1.0", "--joint-swap", swap, *extra],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
 
 
@@ -170,6 +172,40 @@ def test_moving_part_lands_on_the_rendered_object(bpy_dataset):
         if g["object"] in ("lift", "flap"):
             rest = share_on_mask(out, g, moving_points(out, g, articulated=False))
             assert rest < 0.9, f"{g['id']}: the rest-state part projects onto the object too ({rest:.0%})"
+
+
+def test_swapped_joints_and_label_masks_agree_with_the_image(objects_dir, tmp_path):
+    """Every image with another joint than the object's own: the ground truth says which, its
+    moving part lands on the rendered object, and the mask's moving-part pixels are where that
+    part projects (frames and signs of the swapped joints and of the masks)."""
+    out = tmp_path / "swap"
+    proc = ca2t_render(objects_dir, out, "--use-bpy-module", swap="1")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    stored = {}
+    for name in ("lift", "flap", "proc0", "proc1"):
+        rec = json.loads((out / "objects" / name / "object.json").read_text())
+        stored[name] = {j["child"]: j for j in rec["joints"]}
+    changed = 0
+    for g in samples(out):
+        own = stored[g["object"]][g["link"]]
+        changed += not (own["type"] == g["motion"]["type"] and np.allclose(own["axis"], g["motion"]["axis"], atol=1e-4))
+        assert share_on_mask(out, g, moving_points(out, g)) >= 0.95, g["id"]
+        labels = np.asarray(Image.open(out / "samples" / f"{g['id']}_mask.png"))
+        assert set(np.unique(labels)) <= {0, 1, 2} and (labels == 2).any(), g["id"]
+        # the part's projected points cover the pixels labelled moving (within a pixel)
+        uv, _ = CameraPose.from_dict(g["pose"]).project(moving_points(out, g), *labels.shape[::-1])
+        hit = np.zeros_like(labels, bool)
+        ij = np.floor(uv[np.isfinite(uv).all(1)]).astype(int)
+        ij = ij[(ij[:, 0] >= 0) & (ij[:, 0] < labels.shape[1]) & (ij[:, 1] >= 0) & (ij[:, 1] < labels.shape[0])]
+        hit[ij[:, 1], ij[:, 0]] = True
+        for _ in range(2):  # the stored points are sparser than the pixels: grow them by two
+            for axis in (0, 1):
+                hit |= np.roll(hit, 1, axis) | np.roll(hit, -1, axis)
+        # (a frame or sign error puts the part elsewhere: near 0 then)
+        assert hit[labels == 2].mean() > 0.75, g["id"]
+    # the lift and the drawer chest's drawers can only slide as they do; the flap and the
+    # microwave door have five other joints each
+    assert changed >= 3, "images show other joints than the stored ones"
 
 
 @pytest.mark.blender_binary

@@ -13,7 +13,7 @@ from collections import Counter
 from pathlib import Path
 
 from ..errors import InputError
-from .generator import CATEGORIES, category_of, generate_object, object_name, object_rng
+from .generator import CATEGORIES, JOINT_SHARE, category_of, generate_object, object_name, object_rng
 
 
 def add_arguments(parser) -> None:
@@ -25,6 +25,9 @@ def add_arguments(parser) -> None:
     group.add_argument("--overwrite", action="store_true", help="replace object folders that exist")
     group.add_argument("--skip-existing", action="store_true",
                        help="keep object folders that exist and write only the missing ones")
+    parser.add_argument("--joint-share", type=float, default=JOINT_SHARE, metavar="P",
+                        help="share of the category objects' parts whose joint is redrawn from every "
+                        f"joint the part's geometry allows (default {JOINT_SHARE}; assemblies always)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -74,6 +77,8 @@ def run(args) -> int:
 
     if args.count < 0 or args.start < 0:
         raise InputError("--count and --start must be >= 0")
+    if not 0.0 <= args.joint_share <= 1.0:
+        raise InputError(f"--joint-share must be within 0..1, not {args.joint_share}")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder; choose another path")
@@ -90,7 +95,7 @@ def run(args) -> int:
     for i, name in _progress(list(zip(indices, names)), len(names), args.quiet):
         if name in skip:
             continue
-        obj = generate_object(category_of(i), object_rng(args.seed, i), name)
+        obj = generate_object(category_of(i), object_rng(args.seed, i), name, args.joint_share)
         write_object(obj, out / name, overwrite=args.overwrite)
         written.append(obj)
     print(f"wrote {len(written)} objects to {out}" + (f" (kept {len(skip)} existing)" if skip else ""))

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..articulated import ArticulatedObject
-from . import appliances, containers, fixtures, storage
+from ..joint_options import randomize_joints
+from . import appliances, assembly, containers, fixtures, storage
 from .builder import GenerationError, ObjectBuilder
 
 # category -> (function filling an ObjectBuilder from an rng, label of the body link)
@@ -39,6 +40,13 @@ CATEGORIES = {
     "Faucet": (fixtures.faucet, "body"),
 }
 
+# The category-free assemblies (``assembly.py``): every third object of a stream.
+ASSEMBLY = "Assembly"
+ALL_KINDS = dict(CATEGORIES, **{ASSEMBLY: (assembly.assembly, "body")})
+# Share of the parts of a category object whose joint ``generate`` redraws from every joint the
+# part's geometry allows (``joint_options``); assemblies always draw theirs.
+JOINT_SHARE = 0.7
+
 MAX_TRIES = 20
 
 
@@ -53,31 +61,41 @@ def object_rng(seed: int, index: int) -> np.random.Generator:
 
 
 def category_of(index: int) -> str:
+    """Every third object (index 2, 5, 8, ...) is an assembly; the others go round the
+    categories, so any 30 consecutive objects hold every category once."""
     names = list(CATEGORIES)
-    return names[index % len(names)]
+    if index % 3 == 2:
+        return ASSEMBLY
+    return names[(2 * (index // 3) + index % 3) % len(names)]
 
 
-def generate_object(category: str, rng: np.random.Generator, name: str) -> ArticulatedObject:
-    """One object of ``category`` drawn from ``rng``, named ``name`` (canonical frame, metres).
+def generate_object(category: str, rng: np.random.Generator, name: str,
+                    joint_share: float = 0.0) -> ArticulatedObject:
+    """One object of ``category`` (or ``Assembly``) drawn from ``rng``, named ``name``
+    (canonical frame, metres). ``joint_share``: share of its parts whose joint is redrawn from
+    every joint the part allows (``joint_options.randomize_joints``); assemblies use 1.
 
     A draw that breaks a rule (no moving part with 5% of the surface area) is redrawn from the
     same ``rng``, so the result stays a function of the rng's state.
     """
-    if category not in CATEGORIES:
-        raise KeyError(f"unknown category {category!r}; known: {', '.join(CATEGORIES)}")
-    fill, body_label = CATEGORIES[category]
+    if category not in ALL_KINDS:
+        raise KeyError(f"unknown category {category!r}; known: {', '.join(ALL_KINDS)}")
+    fill, body_label = ALL_KINDS[category]
     last = None
     for _ in range(MAX_TRIES):
         builder = ObjectBuilder(name, category, body_label)
         fill(builder, rng)
         try:
-            return builder.build()
+            obj = builder.build()
         except GenerationError as exc:
             last = exc
+            continue
+        share = 1.0 if category == ASSEMBLY else float(joint_share)
+        return randomize_joints(obj, rng, share) if share > 0 else obj
     raise GenerationError(f"{category}: no valid object in {MAX_TRIES} draws ({last})")
 
 
-def generate(count: int, seed: int, start: int = 0):
+def generate(count: int, seed: int, start: int = 0, joint_share: float = JOINT_SHARE):
     """Objects ``start .. start + count - 1`` of seed ``seed``, one at a time."""
     for i in range(start, start + count):
-        yield generate_object(category_of(i), object_rng(seed, i), object_name(seed, i))
+        yield generate_object(category_of(i), object_rng(seed, i), object_name(seed, i), joint_share)
