@@ -25,6 +25,9 @@ class Config:
     fov_range: tuple = (20.0, 60.0)          # vertical field of view, degrees
     magnitude_range: tuple = (0.1, 1.0)      # share of a joint's range sampled (skip near-closed)
     min_part_area: float = 0.05              # moving part >= 5% of the surface area (paper filter)
+    # Share of rendered images whose moving part gets another joint its geometry allows
+    # (``joint_options``): the same mesh is seen with different joints, so only the image tells.
+    joint_swap_share: float = 0.5
 
     # ---- pose bins (paper Sec. 3.1, after PoseFromShape) -------------------------------------
     azimuth_bins: int = 24              # over the full circle
@@ -46,6 +49,19 @@ class Config:
     # Also feed each query point the max-pooled PointNet feature of its part (the link in
     # training, the candidate part at inference) and the part's share of the shape points.
     seg_part_feature: bool = False
+    # Pixel-aligned features (not in the paper): every rest-state point is projected into the
+    # image encoder's feature map with the camera and read there, so the network sees where each
+    # part is in the photo; auxiliary object / moving-part mask heads on that map.
+    pixel_aligned: bool = False
+    pixel_channels: int = 64            # channels of the aligned feature map (stride 8)
+    pixel_feature: int = 128            # per-point aligned feature, max-pooled per object and part
+    lambda_mask: float = 0.0            # weight of the auxiliary 2D mask losses (0 = off)
+    mask_resolution: int = 32           # side of the cached ground-truth masks
+    # Training cameras of the pixel-aligned features: the true pose plus Gaussian noise of this
+    # many degrees (azimuth, elevation; half of it in-plane), and for ``camera_guess_share`` of
+    # the samples the inference camera's fov (the middle of the range) and framing distance.
+    camera_noise_deg: float = 8.0
+    camera_guess_share: float = 0.5
 
     # ---- losses and optimisation (paper Sec. 3.2) --------------------------------------------
     lambda_pose: float = 2.0
@@ -102,6 +118,16 @@ PRESETS = {
                   pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
                   seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
                   final_epochs=5, preset="cpu"),
+    # "cpu" with pixel-aligned features (cameras from the pose branch at inference).
+    "cpu_pix": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
+                      pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
+                      seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
+                      final_epochs=5, pixel_aligned=True, preset="cpu_pix"),
+    # "cpu_pix" with the auxiliary object / moving-part mask heads (the shipped model).
+    "cpu_pix_mask": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
+                           pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
+                           seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
+                           final_epochs=5, pixel_aligned=True, lambda_mask=1.0, preset="cpu_pix_mask"),
     # The same model as "cpu" but the paper's plain-xyz segmentation input (for comparison).
     "cpu_xyz": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
                       pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,

@@ -148,6 +148,77 @@ class ImageCache:
         return self.images[self.row[sid]]
 
 
+class MaskCache:
+    """uint8 (N, res, res) label masks (0 background, 1 static, 2 moving; 255 = no mask file)
+    of every sample, nearest-neighbour resized from ``samples/<id>_mask.png``, memory-mapped
+    (``DIR/cache/masks_<res>.npy``, rebuilt when the sample list changes)."""
+
+    def __init__(self, root, resolution: int, cache_dir=None, progress: bool = True):
+        self.root = Path(root)
+        self.resolution = int(resolution)
+        self.dir = Path(cache_dir) if cache_dir else self.root / "cache"
+        self.ids = list_sample_ids(root)
+        self.row = {sid: i for i, sid in enumerate(self.ids)}
+        self.path = self.dir / f"masks_{self.resolution}.npy"
+        self.ids_path = self.dir / f"masks_{self.resolution}.ids.json"
+        valid = False
+        if self.path.is_file() and self.ids_path.is_file():
+            try:
+                valid = json.loads(self.ids_path.read_text()) == self.ids
+            except ValueError:
+                valid = False
+        if not valid:
+            self.build(progress)
+        self.masks = np.load(self.path, mmap_mode="r")
+
+    def build(self, progress: bool = True) -> None:
+        from PIL import Image
+        from tqdm import tqdm
+        self.dir.mkdir(parents=True, exist_ok=True)
+        r = self.resolution
+        out = np.full((len(self.ids), r, r), 255, np.uint8)
+        for i, sid in enumerate(tqdm(self.ids, desc=f"mask cache {r}px", disable=not progress, unit="img")):
+            path = self.root / "samples" / f"{sid}_mask.png"
+            if path.is_file():
+                with Image.open(path) as im:
+                    out[i] = np.asarray(im.convert("L").resize((r, r), Image.NEAREST))
+        tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}.npy")
+        np.save(tmp, out)
+        os.replace(tmp, self.path)
+        tmp_ids = self.ids_path.with_name(self.ids_path.name + f".tmp{os.getpid()}")
+        tmp_ids.write_text(json.dumps(self.ids))
+        os.replace(tmp_ids, self.ids_path)
+
+    def __getitem__(self, sid: str) -> np.ndarray:
+        return self.masks[self.row[sid]]
+
+
+def training_camera(rng: np.random.Generator, pose: dict, radius: float, config) -> np.ndarray:
+    """(3, 4) float32 camera (``network.camera_matrices``) of a training sample's pixel-aligned
+    features: the true pose with Gaussian angle noise (``camera_noise_deg``; half in-plane) and,
+    for ``camera_guess_share`` of the draws, the inference camera's fov and framing distance
+    around the rest state's ``radius``, else the true fov and distance."""
+    import math
+    s = float(config.camera_noise_deg)
+    angles = np.array([pose["azimuth"], pose["elevation"], pose["inplane"]]) + rng.normal(0, 1, 3) * [s, s, s / 2]
+    if rng.random() < float(config.camera_guess_share):
+        fov = float(np.mean(config.fov_range))
+        distance = radius / math.sin(math.radians(fov) / 2.0) * 1.12
+    else:
+        fov, distance = float(pose["fov"]), float(pose["distance"])
+    return camera_matrix_np(angles, fov, distance)
+
+
+def camera_matrix_np(angles, fov: float, distance: float) -> np.ndarray:
+    """numpy twin of ``network.camera_matrices`` for one camera: (3, 4) float32."""
+    from .camera import look_rotation
+    r = look_rotation(*angles)
+    loc = distance * r[:, 2]
+    view = np.concatenate([r.T, (-r.T @ loc)[:, None]], 1)
+    f = 1.0 / np.tan(np.radians(fov) / 2.0)
+    return (view * np.array([f, -f, -1.0])[:, None]).astype(np.float32)
+
+
 def load_image(image, resolution: int) -> np.ndarray:
     """(res, res, 3) uint8 RGB from a path or an (H, W, 3|4) uint8 array, resized (bilinear,
     antialiased) to ``resolution`` square. Non-square images are centre-cropped first."""
@@ -223,6 +294,10 @@ class RenderedDataset:
             moving = set(m.get("moving_links") or [m["link"]])
             self.moving_links.append(np.array([n in moving for n in names], dtype=bool))
         self.cache = ImageCache(root, config.resolution, cache_dir, progress) if images else None
+        self.mask_cache = None
+        if images and float(getattr(config, "lambda_mask", 0.0)) > 0:
+            self.mask_cache = MaskCache(root, config.mask_resolution, cache_dir, progress)
+        self.radius = np.array([float(np.linalg.norm(o.shape_points, axis=1).max()) for o in self.objects])
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -230,6 +305,17 @@ class RenderedDataset:
     def image(self, i: int) -> np.ndarray:
         """(res, res, 3) uint8."""
         return np.asarray(self.cache[self.ids[i]])
+
+    def mask(self, i: int) -> np.ndarray:
+        """(r, r) uint8 labels (0 / 1 / 2, 255 unknown), r = ``config.mask_resolution``."""
+        if self.mask_cache is None:
+            r = int(self.config.mask_resolution)
+            return np.full((r, r), 255, np.uint8)
+        return np.asarray(self.mask_cache[self.ids[i]])
+
+    def camera(self, i: int, rng: np.random.Generator) -> np.ndarray:
+        """(3, 4) float32 training camera of sample ``i`` (:func:`training_camera`)."""
+        return training_camera(rng, self.meta[i]["pose"], self.radius[self.object_index[i]], self.config)
 
     def magnitude_scaled(self) -> np.ndarray:
         """(N,) the magnitude head's target: magnitude times the per-type scale of the config."""
@@ -301,6 +387,8 @@ class ViewGroups:
             "origin": data.origin[idx].astype(np.float32),
             "magnitude": data.magnitude_target[idx].astype(np.float32),
             "index": np.asarray(idx, dtype=np.int64),
+            "cameras": np.stack([data.camera(i, rng) for i in idx]),                 # (k, 3, 4)
+            "masks": np.stack([data.mask(i) for i in idx]),                          # (k, r, r)
         }
 
 

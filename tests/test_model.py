@@ -180,3 +180,77 @@ def test_part_choice_loss_rewards_picking_the_moving_part():
     assert part_choice_loss(right, labels, target) < 0.2 < part_choice_loss(wrong, labels, target)
     # parts absent from the query points do not take part
     assert torch.isfinite(part_choice_loss(right, torch.tensor([[0, 0, 1, 1, 5, 5]]), target))
+
+
+# ---- pixel-aligned features ------------------------------------------------------------------
+def test_camera_matrices_project_like_the_camera_pose():
+    from ca2t_core.camera import CameraPose
+    from ca2t_core.dataset import camera_matrix_np
+    from ca2t_core.model.network import camera_matrices, project_points
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-0.5, 0.5, (64, 3))
+    for _ in range(6):
+        pose = CameraPose(rng.uniform(-90, 90), rng.uniform(-45, 45), rng.uniform(-20, 20),
+                          rng.uniform(20, 60), rng.uniform(1.5, 3.0))
+        uv, depth = pose.project(pts, 128, 96)
+        cam = camera_matrices(torch.tensor(pose.angles()[None]), torch.tensor([pose.fov]),
+                              torch.tensor([pose.distance]))
+        assert np.allclose(cam[0].numpy(), camera_matrix_np(pose.angles(), pose.fov, pose.distance), atol=1e-5)
+        g, w = project_points(cam, torch.tensor(pts[None], dtype=torch.float32))
+        # grid x spans the width, grid y the height (vertical fov): same pixels as project()
+        expect = np.stack([uv[:, 0] / 128 * 2 - 1, uv[:, 1] / 96 * 2 - 1], 1)
+        assert np.allclose(g[0, :, 1].numpy(), expect[:, 1], atol=1e-5)
+        assert np.allclose(g[0, :, 0].numpy() * 96 / 128, expect[:, 0], atol=1e-5)
+        assert np.allclose(w[0].numpy(), depth, atol=1e-5)
+
+
+def test_pixel_aligned_network_warm_started_from_a_plain_one_starts_as_it():
+    """The new inputs enter through zero-initialised layers: same outputs as the plain network."""
+    from ca2t_core.model.train import warm_start
+    cfg = preset("tiny")
+    torch.manual_seed(0)
+    plain = CA2TNet(cfg).eval()
+    cfg_pix = preset("tiny")
+    cfg_pix.pixel_aligned = True
+    pixel = CA2TNet(cfg_pix).eval()
+    import os
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "plain.pt")
+        torch.save({"model": plain.state_dict()}, path)
+        fresh = warm_start(pixel, path)
+    assert fresh and all(k.startswith(("pixel.", "fuse.", "seg_part_pixel.", "seg_query_pixel.")) for k in fresh)
+    b = batch_for(cfg)
+    with torch.no_grad():
+        a, p = run(plain, b), run(pixel, b)
+    for k in ("type", "axis", "origin", "magnitude", "seg"):
+        assert torch.allclose(a[k], p[k], atol=1e-5), k
+    assert p["masks"].shape[1] == 2
+
+
+def test_pixel_aligned_segmentation_reads_the_image_where_the_part_is():
+    """With trained weights replaced by a probe, the query points' pixel features change when
+    only the pixels under their projection change, and not when pixels elsewhere change."""
+    from ca2t_core.model.network import camera_matrices, project_points, sample_map
+    cam = camera_matrices(torch.tensor([[0.0, 0.0, 0.0]]), torch.tensor([40.0]), torch.tensor([2.0]))
+    fmap = torch.zeros(1, 1, 16, 16)
+    fmap[0, 0, :, :8] = 1.0  # left half of the image lit
+    left = torch.tensor([[[-0.3, 0.0, 0.0]]])   # object's -X is image left seen from the front
+    right = torch.tensor([[[0.3, 0.0, 0.0]]])
+    gl, _ = project_points(cam, left)
+    gr, _ = project_points(cam, right)
+    assert sample_map(fmap, gl).item() > 0.9 and sample_map(fmap, gr).item() < 0.1
+
+
+def test_mask_loss_ignores_samples_without_masks_and_rewards_the_right_mask():
+    from ca2t_core.model.losses import mask_loss
+    labels = torch.zeros(2, 8, 8, dtype=torch.uint8)
+    labels[:, 2:6, 2:6] = 1
+    labels[:, 2:6, 4:6] = 2
+    labels[1] = 255
+    good = torch.full((2, 2, 4, 4), -8.0)
+    good[:, 0, 1:3, 1:3] = 8.0
+    good[:, 1, 1:3, 2:3] = 8.0
+    bad = -good
+    assert mask_loss(good, labels) < 0.1 < mask_loss(bad, labels)
+    assert mask_loss(good, torch.full((2, 8, 8), 255, dtype=torch.uint8)) == 0

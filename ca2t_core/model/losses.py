@@ -48,11 +48,14 @@ def ca2t_loss(out: dict, batch: dict, config):
     l_seg = F.cross_entropy(seg.reshape(-1, 2), batch["seg"].reshape(-1))
     l_part = part_choice_loss(seg, batch["query_labels"], batch["seg"]) if config.lambda_part_seg > 0 \
         else seg.new_zeros(())
+    l_mask = mask_loss(out["masks"], batch["masks"]) if "masks" in out and "masks" in batch \
+        and float(getattr(config, "lambda_mask", 0.0)) > 0 else seg.new_zeros(())
     total = (config.lambda_part_seg * l_part + config.lambda_pose * l_pose + config.lambda_type * l_type
-             + config.lambda_motion * l_motion + config.lambda_seg * l_seg)
+             + config.lambda_motion * l_motion + config.lambda_seg * l_seg
+             + float(getattr(config, "lambda_mask", 0.0)) * l_mask)
     parts = {"total": total.detach(), "pose": l_pose.detach(), "type": l_type.detach(),
              "motion": l_motion.detach(), "axis": l_axis.detach(), "origin": l_origin.detach(),
-             "magnitude": l_mag.detach(), "seg": l_seg.detach(), "part": l_part.detach()}
+             "magnitude": l_mag.detach(), "seg": l_seg.detach(), "part": l_part.detach(), "mask": l_mask.detach()}
     return total, {k: float(v) for k, v in parts.items()}
 
 
@@ -78,3 +81,16 @@ def part_choice_loss(seg_logits, labels, seg_target):
         return score.new_zeros(())
     target = target[has] / target[has].sum(1, keepdim=True)
     return -(target * torch.log_softmax(mean[has], dim=1)).sum(1).mean()
+
+
+def mask_loss(logits, labels):
+    """Binary cross-entropy of the object and moving-part mask logits (B, 2, h, w) against label
+    masks (B, r, r) (0 background, 1 static, 2 moving, 255 unknown), the labels area-averaged to
+    (h, w) soft targets; samples without a mask do not count."""
+    known = (labels != 255).flatten(1).all(1)
+    if not known.any():
+        return logits.new_zeros(())
+    lab = labels[known].long()
+    target = torch.stack([(lab > 0).float(), (lab == 2).float()], 1)
+    target = F.adaptive_avg_pool2d(target, logits.shape[-2:])
+    return F.binary_cross_entropy_with_logits(logits[known], target)

@@ -29,6 +29,10 @@ import torch.nn.functional as F
 from ..motion import MOTION_TYPES
 from ..pose_bins import decode_poses
 
+# Inference cameras stand back this factor beyond the tight fit of the rest state (the middle of
+# the renderer's framing margins, ``render_plan.FIT_MARGIN``).
+INFERENCE_MARGIN = 1.12
+
 
 # ---- image encoder: ResNet-18 ----------------------------------------------------------------
 class BasicBlock(nn.Module):
@@ -73,10 +77,16 @@ class ResNet18(nn.Module):
             if isinstance(m, nn.Conv2d):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
 
-    def forward(self, images):
-        x = (images - 0.5) / 0.25  # [0, 1] -> roughly zero mean, unit spread
-        x = self.stages(self.stem(x))
-        return self.fc(torch.flatten(F.adaptive_avg_pool2d(x, 1), 1))
+    def forward(self, images, maps: bool = False):
+        """h (B, out_features); with ``maps`` also the stage-2 and stage-3 feature maps
+        (strides 8 and 16: the pixel-aligned features read them)."""
+        x = self.stem((images - 0.5) / 0.25)  # [0, 1] -> roughly zero mean, unit spread
+        feats = []
+        for stage in self.stages:
+            x = stage(x)
+            feats.append(x)
+        h = self.fc(torch.flatten(F.adaptive_avg_pool2d(x, 1), 1))
+        return (h, feats[1], feats[2]) if maps else h
 
 
 # ---- shape encoder: PointNet without transforms ---------------------------------------------
@@ -185,11 +195,15 @@ class SegmentationBranch(nn.Module):
             self.compress1_part = nn.Linear(self.part_dim, hidden, bias=False)
             self.seg1_part = nn.Linear(self.part_dim, hidden, bias=False)
 
-    def forward(self, z, x, part=None, labels=None):
+    def forward(self, z, x, part=None, labels=None, extra=None):
+        """``extra`` (B, M, hidden): a further per-point term of the first layer (the
+        pixel-aligned features), added before its batch norm."""
         a = self.compress1(z, x)
         if self.part_dim:
             idx = labels[..., None].expand(-1, -1, a.shape[2])
             a = a + torch.gather(self.compress1_part(part), 1, idx)
+        if extra is not None:
+            a = a + extra
         c = F.relu(_bn_points(self.compress_bn1, a))
         c = F.relu(_bn_points(self.compress_bn2, self.compress2(c)))
         a = self.seg1(z, torch.cat([c, x], dim=2))
@@ -223,6 +237,95 @@ def part_pooled_features(point_features, labels, n_parts: int):
     return torch.cat([pooled, share[..., None]], dim=2)
 
 
+# ---- pixel-aligned features: where each rest-state point is in the photo ----------------------
+def camera_matrices(angles, fov, distance):
+    """(B, 3, 4) projections of normalized object points to grid_sample coordinates.
+
+    ``angles`` (B, 3) degrees az/el/in-plane, ``fov`` (B,) vertical degrees, ``distance`` (B,)
+    normalized units, as in ``ca2t_core.camera.CameraPose`` (same rotation, same in-plane sign).
+    ``P @ [x, 1]`` = (gx w, gy w, w): gx, gy in [-1, 1] (x right, y down, the image corners at
+    +-1: ``align_corners=False``), w the depth in front of the camera.
+    """
+    a = torch.deg2rad(angles.double())
+    az, el, ip = a[:, 0], a[:, 1], a[:, 2]
+    ca, sa, ce, se = torch.cos(az), torch.sin(az), torch.cos(el), torch.sin(el)
+    zc = torch.stack([sa * ce, -ca * ce, se], 1)
+    xc = torch.stack([ca, sa, torch.zeros_like(az)], 1)
+    yc = torch.cross(zc, xc, dim=1)
+    c, s_ = torch.cos(ip)[:, None], torch.sin(ip)[:, None]
+    xr, yr = c * xc - s_ * yc, s_ * xc + c * yc
+    loc = distance.double()[:, None] * zc
+    rot_t = torch.stack([xr, yr, zc], 1)                       # rows: camera axes in world
+    trans = -(rot_t @ loc[:, :, None])                         # (B, 3, 1)
+    view = torch.cat([rot_t, trans], 2)                        # (B, 3, 4) world -> camera
+    f = 1.0 / torch.tan(torch.deg2rad(fov.double()) / 2.0)
+    scale = torch.stack([f, -f, -torch.ones_like(f)], 1)[:, :, None]
+    return (view * scale).float()
+
+
+def project_points(cameras, points):
+    """(B, 3, 4) cameras, (B, N, 3) points -> grid coordinates (B, N, 2) and depth (B, N)."""
+    p = points @ cameras[:, :, :3].transpose(1, 2) + cameras[:, None, :, 3]
+    w = p[..., 2]
+    g = p[..., :2] / w.clamp(min=1e-3)[..., None]
+    return g.clamp(-2.0, 2.0), w
+
+
+def sample_map(feature_map, grid):
+    """(B, C, H, W) map sampled bilinearly at (B, N, 2) grid coordinates -> (B, N, C); zero
+    outside the image."""
+    out = F.grid_sample(feature_map, grid[:, :, None, :], mode="bilinear", padding_mode="zeros",
+                        align_corners=False)
+    return out[..., 0].transpose(1, 2)
+
+
+class PixelAligned(nn.Module):
+    """Reads the photo where each rest-state point projects (not in the paper).
+
+    The image encoder's stride-8 map and the upsampled stride-16 map become a ``channels`` map;
+    every shape point is projected with the camera (at training the true one with noise, at
+    inference the pose branch's), the map is sampled there, and together with the point's local
+    PointNet feature and its relative depth goes through a shared MLP. Max pooling gives one
+    vector for the object (``a``) and one per part (what the photo shows where the part is at
+    rest: the open door's empty opening, the slid drawer's front). ``mask_head`` predicts the
+    object and moving-part masks on the map (auxiliary losses; used by render-and-compare).
+    """
+
+    def __init__(self, c2: int, c3: int, point_dim: int, channels: int, out_features: int):
+        super().__init__()
+        self.reduce = nn.Sequential(nn.Conv2d(c2 + c3, channels, 1, bias=False), nn.BatchNorm2d(channels),
+                                    nn.ReLU(inplace=True))
+        self.mlp = nn.Sequential(nn.Conv1d(channels + point_dim + 1, out_features, 1, bias=False),
+                                 nn.BatchNorm1d(out_features), nn.ReLU(inplace=True),
+                                 nn.Conv1d(out_features, out_features, 1, bias=False),
+                                 nn.BatchNorm1d(out_features), nn.ReLU(inplace=True))
+        self.mask_head = nn.Conv2d(channels, 2, 1)
+        self.channels = channels
+
+    def feature_map(self, f2, f3):
+        f3 = F.interpolate(f3, size=f2.shape[-2:], mode="bilinear", align_corners=False)
+        return self.reduce(torch.cat([f2, f3], 1))
+
+    def forward(self, fmap, cameras, points, point_features):
+        """fmap (B, C, h, w); cameras (B, 3, 4); points (B, N, 3); point_features (B, N, D)
+        -> per-point aligned features (B, N, out)."""
+        grid, depth = project_points(cameras, points)
+        pix = sample_map(fmap, grid)
+        rel = (depth - depth.mean(1, keepdim=True))[..., None]
+        x = torch.cat([pix, point_features, rel], 2).transpose(1, 2)
+        return self.mlp(x).transpose(1, 2)
+
+
+class Encoding:
+    """What :meth:`CA2TNet.encode` gives the branches: ``z`` (B, Z) for motion and segmentation,
+    ``z_pose`` (B, Z) for the pose branch (the same tensor without pixel alignment), and with
+    pixel alignment the feature map, the cameras used and the mask logits (B, 2, h, w)."""
+
+    def __init__(self, z, z_pose=None, fmap=None, cameras=None, masks=None):
+        self.z, self.z_pose = z, (z if z_pose is None else z_pose)
+        self.fmap, self.cameras, self.masks = fmap, cameras, masks
+
+
 # ---- the whole network -----------------------------------------------------------------------
 class CA2TNet(nn.Module):
     """CA2T-Net; every size from ``config`` (see :class:`ca2t_core.config.Config`)."""
@@ -246,47 +349,108 @@ class CA2TNet(nn.Module):
         x_dim = 3 + 6 * self.frequencies
         part_dim = self.shape_encoder.point_features + 1 if config.seg_part_feature else 0
         self.segmentation = SegmentationBranch(z_dim, x_dim, config.seg_hidden, part_dim)
+        self.pixel = None
+        if getattr(config, "pixel_aligned", False):
+            w = int(config.resnet_width)
+            c, a = int(config.pixel_channels), int(config.pixel_feature)
+            self.pixel = PixelAligned(2 * w, 4 * w, self.shape_encoder.point_features, c, a)
+            # New inputs enter through zero-initialised layers: a network warm-started from
+            # weights without them starts as exactly that network.
+            self.fuse = nn.Linear(a, z_dim)
+            hid = int(config.seg_hidden)
+            self.seg_part_pixel = nn.Linear(a, hid, bias=False)
+            self.seg_query_pixel = nn.Linear(c + 1, hid, bias=False)
+            for m in (self.fuse, self.seg_part_pixel, self.seg_query_pixel):
+                nn.init.zeros_(m.weight)
+                if m.bias is not None:
+                    nn.init.zeros_(m.bias)
 
-    def forward(self, images, shape_points, shape_labels, image_object, query_points, query_labels):
+    def forward(self, images, shape_points, shape_labels, image_object, query_points, query_labels,
+                cameras=None):
         """
         images (B, 3, H, W) float in [0, 1]; shape_points (O, N, 3) normalized rest state;
         shape_labels (O, N) int64 part per shape point; image_object (B,) int64 row of the shape
-        each image shows; query_points (B, M, 3); query_labels (B, M) int64 part per query point.
+        each image shows; query_points (B, M, 3); query_labels (B, M) int64 part per query point;
+        cameras (B, 3, 4) (:func:`camera_matrices`) for the pixel-aligned features, None for
+        the cameras of the network's own pose prediction.
 
         Returns a dict: ``bins`` / ``offsets`` lists of three (B, n_bins) tensors (az, el, ip),
         ``type`` (B, 2) logits, ``axis`` (B, 3), ``origin`` (B, 3), ``magnitude`` (B,) >= 0 in
-        scaled units, ``seg`` (B, M, 2) logits (class 1 = movable).
+        scaled units, ``seg`` (B, M, 2) logits (class 1 = movable), and with pixel alignment
+        ``masks`` (B, 2, h, w) logits of the object and the moving-part masks.
         """
         n_parts = int(max(int(shape_labels.max()), int(query_labels.max()))) + 1
-        z, parts = self.encode(images, shape_points, shape_labels, image_object, n_parts)
-        out = self.heads(z)
-        out["seg"] = self.segment(z, parts, query_points, query_labels)
+        enc, parts = self.encode(images, shape_points, shape_labels, image_object, n_parts, cameras)
+        out = self.heads(enc)
+        out["seg"] = self.segment(enc, parts, query_points, query_labels)
+        if enc.masks is not None:
+            out["masks"] = enc.masks
         return out
 
-    def encode(self, images, shape_points, shape_labels, image_object, n_parts: int):
-        """The joint embedding z (B, 512) and, with ``seg_part_feature``, each image's part
-        features (B, n_parts, C + 1) (else None)."""
-        h = self.image_encoder(images)
+    def encode(self, images, shape_points, shape_labels, image_object, n_parts: int, cameras=None):
+        """The :class:`Encoding` and, with ``seg_part_feature``, each image's part features
+        (B, n_parts, C) (else None)."""
+        if self.pixel is None:
+            h = self.image_encoder(images)
+        else:
+            h, f2, f3 = self.image_encoder(images, maps=True)
         s, point_features = self.shape_encoder(shape_points)
         z = self.joint(torch.cat([h, s[image_object]], dim=1))
         parts = None
         if self.config.seg_part_feature:
             parts = part_pooled_features(point_features, shape_labels, n_parts)[image_object]
-        return z, parts
+        if self.pixel is None:
+            return Encoding(z), parts
+        if cameras is None:
+            cameras = self.predicted_cameras(z, shape_points[image_object])
+        fmap = self.pixel.feature_map(f2, f3)
+        aligned = self.pixel(fmap, cameras, shape_points[image_object], point_features[image_object])
+        enc = Encoding(z + self.fuse(aligned.max(dim=1).values), z, fmap, cameras, self.pixel.mask_head(fmap))
+        part_pixel = part_pooled_features(aligned, shape_labels[image_object], n_parts)[..., :-1]
+        parts = (parts, part_pixel)
+        return enc, parts
 
-    def heads(self, z) -> dict:
-        """Pose and motion branches of z (see :meth:`forward` for the keys)."""
+    @torch.no_grad()
+    def predicted_cameras(self, z, points):
+        """Cameras of the pose branch's angles, the middle of the training fov range and the
+        distance that frames ``points`` (B, N, 3) at that fov (``INFERENCE_MARGIN``)."""
         bins, offsets = self.pose(z)
-        motion_type, axis, origin, magnitude = self.motion(z)
+        b = np.stack([x.argmax(1).cpu().numpy() for x in bins], axis=1)
+        o = np.stack([oo.gather(1, x.argmax(1, keepdim=True)).squeeze(1).cpu().numpy()
+                      for oo, x in zip(offsets, bins)], axis=1)
+        angles = torch.from_numpy(decode_poses(b, o, self.config)).to(z.device)
+        fov = float(np.mean(self.config.fov_range))
+        radius = points.norm(dim=2).max(dim=1).values.double()
+        distance = radius / math.sin(math.radians(fov) / 2.0) * INFERENCE_MARGIN
+        return camera_matrices(angles, torch.full_like(distance, fov), distance).to(z.device)
+
+    def heads(self, enc) -> dict:
+        """Pose and motion branches of an :class:`Encoding` (or a bare z; see :meth:`forward`)."""
+        if not isinstance(enc, Encoding):
+            enc = Encoding(enc)
+        bins, offsets = self.pose(enc.z_pose)
+        motion_type, axis, origin, magnitude = self.motion(enc.z)
         return {"bins": bins, "offsets": offsets, "type": motion_type, "axis": axis,
                 "origin": origin, "magnitude": magnitude}
 
-    def segment(self, z, parts, query_points, query_labels):
+    def segment(self, enc, parts, query_points, query_labels):
         """Segmentation logits (B, M, 2) of query points (B, M, 3) with part labels (B, M)."""
+        if not isinstance(enc, Encoding):
+            enc = Encoding(enc)
+        z = enc.z
         x = fourier_features(query_points, self.frequencies)
         if parts is None:
             return self.segmentation(z, x)
-        return self.segmentation(z, x, parts, query_labels.clamp(0, parts.shape[1] - 1))
+        labels = query_labels
+        if self.pixel is None:
+            return self.segmentation(z, x, parts, labels.clamp(0, parts.shape[1] - 1))
+        parts, part_pixel = parts
+        labels = labels.clamp(0, parts.shape[1] - 1)
+        grid, depth = project_points(enc.cameras, query_points)
+        pix = torch.cat([sample_map(enc.fmap, grid), (depth - depth.mean(1, keepdim=True))[..., None]], 2)
+        idx = labels[..., None].expand(-1, -1, self.seg_part_pixel.out_features)
+        extra = self.seg_query_pixel(pix) + torch.gather(self.seg_part_pixel(part_pixel), 1, idx)
+        return self.segmentation(z, x, parts, labels, extra)
 
 
 def images_to_tensor(images: np.ndarray, device="cpu"):

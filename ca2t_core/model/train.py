@@ -49,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--export-fp16", default=None, metavar="PATH",
                    help="after training, write shippable fp16 weights (+ config, baseline statistics)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--init", default=None, metavar="WEIGHTS",
+                   help="start from these weights (checkpoint or shipped file): tensors whose names and "
+                   "shapes match are loaded, new layers keep their (zero) initialisation")
 
 
 def run(args) -> int:
@@ -171,9 +174,24 @@ def to_device(batch: dict, device) -> dict:
     return out
 
 
-def forward(model, b):
+def forward(model, b, cameras: bool = True):
+    """The network on a batch; ``cameras``: the batch's training cameras for the pixel-aligned
+    features (False: the network's own predicted cameras, as at inference)."""
     return model(b["images"], b["shape_points"], b["shape_labels"], b["image_object"],
-                 b["query_points"], b["query_labels"])
+                 b["query_points"], b["query_labels"], b.get("cameras") if cameras else None)
+
+
+def warm_start(model, path) -> list:
+    """Load the tensors of a checkpoint or weights file whose names and shapes match ``model``
+    (new layers keep their initialisation); returns the names left as initialised."""
+    import torch
+    ck = torch.load(path, map_location="cpu", weights_only=True)
+    src = ck["model"] if isinstance(ck, dict) and "model" in ck else ck
+    own = model.state_dict()
+    take = {k: v.to(own[k].dtype) for k, v in src.items() if k in own and own[k].shape == v.shape}
+    own.update(take)
+    model.load_state_dict(own)
+    return sorted(set(own) - set(take))
 
 
 def validate(model, groups, config, device, max_samples: int) -> dict:
@@ -194,7 +212,7 @@ def validate(model, groups, config, device, max_samples: int) -> dict:
     with torch.no_grad():
         for s in range(0, len(take), gpb):
             batch = to_device(collate_groups([groups[int(g)] for g in take[s:s + gpb]]), device)
-            out = forward(model, batch)
+            out = forward(model, batch, cameras=False)
             _, parts = ca2t_loss(out, batch, config)
             bsz = len(batch["index"])
             for k, v in parts.items():
@@ -288,6 +306,10 @@ def train(args) -> int:
         torch.set_rng_state(checkpoint["rng"]["torch"])
         stats = checkpoint["baselines"]
     else:
+        if getattr(args, "init", None):
+            fresh = warm_start(model, args.init)
+            if main_process:
+                print(f"warm start from {args.init}; {len(fresh)} tensors initialised fresh")
         stats = baseline_statistics(train_data, config, seed=config.seed)
         if main_process:
             log_path.parent.mkdir(parents=True, exist_ok=True)
