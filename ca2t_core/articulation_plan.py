@@ -54,7 +54,10 @@ def select_moving_parts(moving_parts, part_probabilities) -> np.ndarray:
     moving = np.asarray(moving_parts, dtype=bool).copy()
     prob = np.asarray(part_probabilities, dtype=np.float64)
     if len(moving) < 2:
-        raise ValueError("the mesh has a single candidate part; there is nothing to split off")
+        raise ValueError("the mesh is one piece and none of its faces was predicted to move, so "
+                         "there is nothing to split off: separate the moving part first (Edit Mode > "
+                         "Mesh > Separate > By Loose Parts, or select the part's faces and Separate > "
+                         "Selection), then select both objects and run Transfer again")
     if not moving.any():
         moving[int(np.argmax(prob))] = True
     if moving.all():
