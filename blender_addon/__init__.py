@@ -16,6 +16,16 @@ import sys
 
 import bpy
 
+# Read only by Blender before 4.2, which installs the zip's folder as a legacy add-on: it lists
+# this one add-on with "requires a newer Blender", and enabling it stops at the check below.
+bl_info = {"name": "CA2T Articulation", "blender": (4, 2, 0), "category": "Animation",
+           "description": "Needs Blender 4.2 or newer (install it as an extension there)"}
+
+if bpy.app.version < (4, 2, 0):
+    raise ImportError(f"CA2T Articulation needs Blender 4.2 or newer; this is Blender "
+                      f"{bpy.app.version_string}. Install the zip in Blender 4.2+ "
+                      "(Edit > Preferences > Get Extensions > Install from Disk)")
+
 from . import joint_operators, operators, panels, preferences, properties  # noqa: E402
 
 _classes = (*properties.classes, *preferences.classes, *operators.classes, *panels.classes,

@@ -3,7 +3,9 @@
 
     python3 build.py addon [--wheels DIR]        (or: python3 blender_addon/package.py ...)
 
-The zip holds the add-on modules at its root (with ``blender_manifest.toml``) and the library as
+The zip holds one folder, ``ca2t_articulation/`` (Blender 4.2+ reads a manifest in a single
+top folder; an older Blender installs that folder as one add-on, which says it needs 4.2 instead
+of seven loose broken modules), with the add-on modules and ``blender_manifest.toml``, and the library as
 a wheel, ``wheels/ca2t_core-<version>+<content hash>-py3-none-any.whl`` (its modules and the
 shipped weights ``ca2t_core/weights/*``), listed in the manifest's ``wheels``: Blender installs it
 into its managed extension site-packages and removes it on uninstall, as the extension rules
@@ -126,13 +128,14 @@ def build(out_dir: Path, wheels_dir: Path | None = None) -> Path:
     tmp = path.with_suffix(".zip.tmp")
     core = _files(CORE, lambda r: r.suffix in CORE_SUFFIXES) + [(src, Path("weights") / rel) for src, rel in weights]
     core_name, core_bytes = core_wheel(core)
+    top = manifest["id"] + "/"
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("blender_manifest.toml", manifest_text([Path(core_name), *wheels]))
+        z.writestr(top + "blender_manifest.toml", manifest_text([Path(core_name), *wheels]))
         for src, rel in _files(HERE, lambda r: r.suffix == ".py" and r.name not in ADDON_SKIP):
-            z.write(src, rel.as_posix())
-        z.writestr(f"wheels/{core_name}", core_bytes, zipfile.ZIP_STORED)
+            z.write(src, top + rel.as_posix())
+        z.writestr(f"{top}wheels/{core_name}", core_bytes, zipfile.ZIP_STORED)
         for w in wheels:
-            z.write(w, f"wheels/{w.name}", zipfile.ZIP_STORED)
+            z.write(w, f"{top}wheels/{w.name}", zipfile.ZIP_STORED)
     tmp.replace(path)
     return path
 

@@ -484,8 +484,10 @@ def test_built_extension_installs_and_transfers(files, tmp_path):
     (zip_path,) = dist.glob("ca2t_articulation-*.zip")
     S.validate_extension(zip_path)
     names = zipfile.ZipFile(zip_path).namelist()
-    assert {"blender_manifest.toml", "__init__.py"} <= set(names)
-    (core,) = [n for n in names if n.startswith("wheels/ca2t_core-")]  # the library, as a wheel
+    # One top folder: Blender 4.2+ finds the manifest there, an older one sees one add-on.
+    assert {n.split("/", 1)[0] for n in names} == {"ca2t_articulation"}
+    assert {"ca2t_articulation/blender_manifest.toml", "ca2t_articulation/__init__.py"} <= set(names)
+    (core,) = [n for n in names if n.startswith("ca2t_articulation/wheels/ca2t_core-")]  # the library, as a wheel
     with zipfile.ZipFile(zipfile.ZipFile(zip_path).open(core)) as wheel:
         assert {"ca2t_core/model/predictor.py", "ca2t_core/articulation_plan.py"} <= set(wheel.namelist())
     assert not [n for n in names if "__pycache__" in n or n.startswith("tests/")]
@@ -545,13 +547,13 @@ def test_bundled_wheels_are_listed_in_the_manifest(tmp_path):
     (zip_path,) = dist.glob("*.zip")
     S.validate_extension(zip_path)
     z = zipfile.ZipFile(zip_path)
-    manifest = tomllib.loads(z.read("blender_manifest.toml").decode())
+    manifest = tomllib.loads(z.read("ca2t_articulation/blender_manifest.toml").decode())
     assert manifest["id"] == "ca2t_articulation" and manifest["schema_version"] == "1.0.0"
     core = [w for w in manifest["wheels"] if w.startswith("./wheels/ca2t_core-")]
     assert len(core) == 1  # the library's own wheel, then the bundled ones
     assert manifest["wheels"] == core + [f"./wheels/{n}" for n in sorted(names)]
     assert manifest["platforms"] == ["linux-x64"]
-    assert {f"wheels/{n}" for n in names} <= set(z.namelist())
+    assert {f"ca2t_articulation/wheels/{n}" for n in names} <= set(z.namelist())
 
 
 def test_preferences_find_torch_and_take_an_extra_site_packages(files, tmp_path):
