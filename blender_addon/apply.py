@@ -334,7 +334,7 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
     poly_parts = plan.polygon_parts(source.tri_polygon, tri_parts, source.tri_area, source.n_polygons)
     counts = np.bincount(poly_parts, minlength=len(moving_parts))
     shares = getattr(prediction, "part_movable_share", prediction.part_probabilities)
-    prediction_json = json.dumps(prediction_dict(prediction, poly_parts, moving_parts))
+    prediction_json = pack_prediction(prediction_dict(prediction, poly_parts, moving_parts))
 
     original = body.data
     exact = len(body.vertex_groups) > 0  # vertex-group weights only survive the bmesh path
@@ -403,6 +403,37 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
     from . import joints
     joints.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
     return part
+
+
+def pack_prediction(d: dict) -> str:
+    """The prediction dict as stored on the object: each part's ``faces`` list is replaced by
+    one ``face_parts`` array (the part of every polygon, int32, zlib, base64), a few KB where
+    the lists took 652 KB at 95k faces. :func:`unpack_prediction` gives the dict back."""
+    import base64
+    import zlib
+    d = json.loads(json.dumps(d))  # a copy
+    parts = d.get("parts", [])
+    if parts and all("faces" in p for p in parts):
+        n = sum(len(p["faces"]) for p in parts)
+        ids = np.full(n, -1, np.int32)
+        for i, p in enumerate(parts):
+            ids[np.asarray(p.pop("faces"), dtype=np.int64)] = i
+        d["face_parts"] = {"encoding": "int32-zlib-base64",
+                           "data": base64.b64encode(zlib.compress(ids.tobytes(), 6)).decode()}
+    return json.dumps(d)
+
+
+def unpack_prediction(text: str) -> dict:
+    """The stored prediction with every part's ``faces`` (polygon indices) back in place."""
+    import base64
+    import zlib
+    d = json.loads(text or "{}")
+    packed = d.pop("face_parts", None)
+    if packed is not None:
+        ids = np.frombuffer(zlib.decompress(base64.b64decode(packed["data"])), np.int32)
+        for i, p in enumerate(d.get("parts", [])):
+            p["faces"] = np.flatnonzero(ids == i).tolist()
+    return d
 
 
 def prediction_dict(prediction, poly_parts, split) -> dict:
@@ -559,8 +590,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
     from ca2t_core.frame import Normalization
     from ca2t_core.model.predictor import Prediction  # numpy-only module level: no torch needed
     r = body.ca2t
-    stored = r.prediction_json
-    d = json.loads(stored)
+    d = unpack_prediction(r.prediction_json)
     motion, image_path = current_motion(body), r.image_path
     revert(body)
     source = read_source(body, context.evaluated_depsgraph_get())
@@ -583,7 +613,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
     for p, item in zip(d["parts"], r.parts):
         p["split"] = bool(item.moving)
     with suspended_updates():
-        r.prediction_json = json.dumps(d)
+        r.prediction_json = pack_prediction(d)
     return part
 
 

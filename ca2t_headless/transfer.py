@@ -290,10 +290,11 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         from blender_addon import joints
         records = joints.joint_records(body)
         _call(bpy.ops.export_scene.ca2t_gltf, filepath=str(out_tmp))
-        prediction = json.loads(records[0].prediction_json)
+        from blender_addon.apply import unpack_prediction
+        prediction = unpack_prediction(records[0].prediction_json)
         if len(records) > 1:
             prediction["joints"] = [{"name": j.name, "part": j.part.name, "image": j.image_path,
-                                     **json.loads(j.prediction_json)} for j in records]
+                                     **unpack_prediction(j.prediction_json)} for j in records]
         if json_tmp:
             json_tmp.write_text(json.dumps(prediction, indent=1))
         if urdf_tmp:
