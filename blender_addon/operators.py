@@ -1,4 +1,5 @@
-"""Operators of the Articulation tab: transfer, revert, flip, reset, match camera, export.
+"""Operators of the Articulation tab: transfer, revert, flip, reset, next hypothesis, match
+camera, export.
 
 ``object.ca2t_transfer`` is one undoable step. Run from a script (``EXEC_DEFAULT``, the headless
 ``ca2t transfer``) it predicts and applies synchronously; run from the UI (``INVOKE_DEFAULT``) the
@@ -340,6 +341,33 @@ class OBJECT_OT_ca2t_reset(_ResultOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class OBJECT_OT_ca2t_next_hypothesis(_ResultOperator, bpy.types.Operator):
+    """Show the next of the hypotheses refinement ranked (the runners-up of the answer): the
+    part, pivot, keys and axis arrow follow"""
+
+    bl_idname = "object.ca2t_next_hypothesis"
+    bl_label = "Next Hypothesis"
+    bl_options = {"REGISTER", "UNDO"}
+
+    index: bpy.props.IntProperty(name="Hypothesis", default=-1, min=-1,
+                                 description="The hypothesis to show (-1: the one after the shown one)")
+
+    def execute(self, context):
+        from . import hypotheses
+        body = self.body(context)
+        try:
+            index = hypotheses.next_index(body) if self.index < 0 else self.index
+            h = hypotheses.use_hypothesis(context, body, index)
+        except (CA2TError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        context.view_layer.objects.active = body
+        n = len(hypotheses.stored(body)[0])
+        self.report({"INFO"}, f"hypothesis {index + 1} of {n}: {h['motion']['type']} "
+                              f"({h.get('source', '?')}), score {h['score']:.3f}")
+        return {"FINISHED"}
+
+
 class OBJECT_OT_ca2t_toggle_part(_ResultOperator, bpy.types.Operator):
     """Move this candidate part with the others, or leave it on the body (splits again, keeps the
     motion)"""
@@ -442,5 +470,5 @@ class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
 
 
 classes = (OBJECT_OT_ca2t_transfer, OBJECT_OT_ca2t_revert, OBJECT_OT_ca2t_flip,
-           OBJECT_OT_ca2t_reset, OBJECT_OT_ca2t_toggle_part, OBJECT_OT_ca2t_match_camera,
+           OBJECT_OT_ca2t_reset, OBJECT_OT_ca2t_next_hypothesis, OBJECT_OT_ca2t_toggle_part, OBJECT_OT_ca2t_match_camera,
            EXPORT_SCENE_OT_ca2t_gltf, EXPORT_SCENE_OT_ca2t_urdf)

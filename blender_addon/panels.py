@@ -86,6 +86,32 @@ class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
         col.operator("object.ca2t_revert", icon="UNLINKED")
 
 
+class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
+    """The hypotheses refinement ranked, each with its score; the shown one is marked."""
+
+    bl_label = "Hypotheses"
+
+    def draw(self, context):
+        from . import hypotheses
+        body = apply.result_body(context.active_object)
+        hyps, active = hypotheses.stored(body)
+        col = self.layout.column(align=True)
+        if not hyps:
+            col.label(text="None kept (Refine was off)")
+            return
+        ok = set(hypotheses.usable(body))
+        for i, h in enumerate(hyps):
+            row = col.row(align=True)
+            row.enabled = i in ok
+            op = row.operator("object.ca2t_next_hypothesis",
+                              text=f"{i + 1}. {h['motion']['type']} ({h.get('source', '?')})",
+                              icon="RADIOBUT_ON" if i == active else "RADIOBUT_OFF",
+                              depress=i == active, emboss=False)
+            op.index = i
+            row.label(text=f"score {h['score']:.3f}")
+        self.layout.operator("object.ca2t_next_hypothesis", icon="FORWARD").index = -1
+
+
 class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):
     bl_label = "Candidate Parts"
 
@@ -123,5 +149,6 @@ class VIEW3D_PT_ca2t_export(_ResultPanel, bpy.types.Panel):
         row.operator("export_scene.ca2t_mjcf", text="MJCF", icon="EXPORT")
 
 
-classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_parts,
+classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_hypotheses,
+           VIEW3D_PT_ca2t_parts,
            VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export)

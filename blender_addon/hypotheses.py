@@ -1,0 +1,114 @@
+"""The runners-up of a transfer: the ranked hypotheses refinement kept, one click away.
+
+The stored prediction (``ca2t.prediction_json``) holds ``hypotheses`` (best first, each with its
+moving parts, its joint and camera in the normalized frame and its score: ``refine.Hypothesis``)
+and ``active_hypothesis``, the one the scene shows (0 after Transfer). :func:`use_hypothesis`
+puts another one on the joint being edited: the part split (again, when the hypothesis moves
+other candidate parts), the pivot, the keys, the axis arrow and the camera fields follow, and
+``motion`` / ``pose`` of the stored prediction become the hypothesis's, so Reset to Prediction
+goes back to it. With several joints a hypothesis that moves other parts than the joint's is
+skipped: the other joints' parts stay as they are.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ca2t_core.errors import InputError
+
+
+def stored(body) -> tuple:
+    """(hypotheses, active index) of the joint ``body``'s fields hold; ([], 0) when it has none
+    (refinement off, or a result from before hypotheses were stored)."""
+    try:
+        d = json.loads(body.ca2t.prediction_json or "{}")
+    except ValueError:
+        return [], 0
+    hyps = d.get("hypotheses") or []
+    return hyps, int(d.get("active_hypothesis", 0)) if hyps else 0
+
+
+def _split(body) -> np.ndarray:
+    return np.array([item.moving for item in body.ca2t.parts], bool)
+
+
+def _parts_of(hyp, n: int):
+    """(n,) bool of the hypothesis's moving parts, or None when it names a part outside 0..n-1
+    (an earlier joint's part, for a joint added from a photo)."""
+    ids = np.asarray(hyp["moving_parts"], dtype=np.int64)
+    if len(ids) == 0 or ids.max() >= n or ids.min() < 0:
+        return None
+    out = np.zeros(n, bool)
+    out[ids] = True
+    return out
+
+
+def usable(body) -> list:
+    """Indices of the stored hypotheses that can be put on the joint being edited."""
+    hyps, _ = stored(body)
+    current, several = _split(body), len(body.ca2t.joints) > 1
+    out = []
+    for i, h in enumerate(hyps):
+        parts = _parts_of(h, len(current))
+        if parts is None or not parts.any() or parts.all():
+            continue
+        if several and not np.array_equal(parts, current):
+            continue
+        out.append(i)
+    return out
+
+
+def next_index(body) -> int:
+    """The usable hypothesis after the active one (wrapping round)."""
+    hyps, active = stored(body)
+    ok = usable(body)
+    if len(hyps) < 2 or not ok or ok == [active]:
+        raise InputError("this result has no other hypothesis: transfer again with Refine on "
+                         "(it keeps the runners-up)" if len(hyps) < 2 else
+                         "the other hypotheses move other parts, which would take another "
+                         "joint's part: Revert, then transfer again with one joint")
+    later = [i for i in ok if i > active]
+    return later[0] if later else ok[0]
+
+
+def use_hypothesis(context, body, index: int) -> dict:
+    """Put stored hypothesis ``index`` on the joint ``body``'s fields hold; returns it."""
+    from ca2t_core import articulation_plan as plan
+    from ca2t_core.camera import CameraPose
+    from ca2t_core.frame import Normalization
+    from ca2t_core.motion import MotionParams
+
+    from . import apply, joints
+    r = body.ca2t
+    if r.part is None:
+        raise InputError(f"the part of '{body.name}' was deleted: Revert, then run Transfer again")
+    hyps, _ = stored(body)
+    if not 0 <= index < len(hyps):
+        raise InputError(f"there is no hypothesis {index + 1}; this result has {len(hyps)}")
+    if index not in usable(body):
+        raise InputError(f"hypothesis {index + 1} moves other parts than this joint's; with "
+                         "several joints each keeps its part")
+    d = json.loads(r.prediction_json)
+    h = hyps[index]
+    normalized = MotionParams.from_dict(h["motion"]).canonical()
+    motion = Normalization.from_dict(d["normalization"]).motion_from_normalized(normalized).canonical()
+    pose = CameraPose.from_dict(h["pose"])
+    d.update(motion=motion.to_dict(), motion_normalized=normalized.to_dict(), pose=pose.to_dict(),
+             active_hypothesis=int(index))
+    parts = _parts_of(h, len(r.parts))
+    with apply.suspended_updates():
+        r.prediction_json = json.dumps(d)
+        r.motion_type, r.axis, r.magnitude, r.pivot = motion.type, motion.axis, motion.magnitude, motion.origin
+        r.azimuth, r.elevation, r.inplane = pose.azimuth, pose.elevation, pose.inplane
+        r.fov, r.cam_distance = pose.fov, pose.distance
+    if not np.array_equal(parts, _split(body)):
+        apply.resplit(context, body, parts)  # splits again with this motion and pivot rule
+    else:
+        part = r.part
+        local = np.array([v.co for v in part.data.vertices]) + np.array(r.mesh_pivot)
+        with apply.suspended_updates():
+            r.pivot = plan.pivot_point(motion, local)
+        apply.rekey(body, context.scene)
+    joints.store_active(body)
+    return h
