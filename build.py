@@ -4,6 +4,8 @@
     python3 build.py setup            make .venv and install the project (and its pinned deps)
     python3 build.py demo             set up when needed, then run the main job on examples/
     python3 build.py test [ARGS]      set up when needed, then run the test suite (ARGS go to pytest)
+    python3 build.py test-bpy42 [ARGS]  the add-on tests again on Blender 4.2 LTS (bpy==4.2.23,
+                                      in .venv-bpy42, which shares .venv's other packages)
     python3 build.py addon [--wheels DIR]   write dist/ca2t_articulation-<version>.zip
 
 Only the standard library is used here, so this runs on a fresh machine with nothing installed.
@@ -22,6 +24,14 @@ ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
 PY = VENV / "bin" / "python"
 STAMP = VENV / ".ca2t-setup"
+# Blender 4.2 LTS, the manifest's minimum: a second environment for the add-on tests.
+BPY42 = "bpy==4.2.23"
+VENV42 = ROOT / ".venv-bpy42"
+PY42 = VENV42 / "bin" / "python"
+# The tests that drive the add-on (run on both Blender versions); the rest is Blender-independent
+# or renders datasets, and runs once, on 5.0.
+ADDON_TESTS = ("tests/test_addon*.py", "tests/test_extension*.py", "tests/test_joints.py",
+               "tests/test_transfer.py")
 
 
 def _requirements_hash() -> str:
@@ -56,6 +66,39 @@ def test(pytest_args: list[str]) -> int:
     return proc.returncode
 
 
+def setup_bpy42() -> None:
+    """Make ``.venv-bpy42``: bpy 4.2 of its own, every other package from ``.venv`` (a ``.pth``
+    adds .venv's site-packages after its own, so its bpy comes first)."""
+    setup()
+    stamp = VENV42 / ".ca2t-setup"
+    exit_fix = hashlib.sha256((ROOT / "ca2t_headless" / "bpy_module_exit.py").read_bytes()).hexdigest()
+    if stamp.exists() and stamp.read_text() == BPY42 + _requirements_hash() + exit_fix and PY42.exists():
+        return
+    if not PY42.exists():
+        print(f"creating {VENV42}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(VENV42)
+    _run([PY42, "-m", "pip", "install", "-q", BPY42, "numpy==1.26.4"])
+    site = subprocess.run([str(PY42), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    main_site = subprocess.run([str(PY), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    Path(site, "ca2t_main_venv.pth").write_text(f"import site; site.addsitedir({main_site!r})\n")
+    # bpy 4.2 segfaults at exit once an update= callback was registered; every process of this
+    # environment leaves with its own status before Blender's teardown (the module says why).
+    Path(site, "ca2t_bpy_module_exit.py").write_bytes((ROOT / "ca2t_headless" / "bpy_module_exit.py").read_bytes())
+    Path(site, "ca2t_bpy_module_exit.pth").write_text("import ca2t_bpy_module_exit; ca2t_bpy_module_exit.install()\n")
+    stamp.write_text(BPY42 + _requirements_hash() + exit_fix)
+
+
+def test_bpy42(pytest_args: list[str]) -> int:
+    setup_bpy42()
+    import glob
+    files = sorted(f for pattern in ADDON_TESTS for f in glob.glob(str(ROOT / pattern)))
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([str(PY42), "-m", "pytest", *files, *pytest_args], cwd=ROOT, env=env)
+    return proc.returncode
+
+
 def demo() -> int:
     setup()
     from_here = [str(PY), "-m", "ca2t_core", "demo"]
@@ -78,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--force", action="store_true", help="reinstall even when up to date")
     sub.add_parser("demo", help="set up when needed and run the demo on examples/")
     sub.add_parser("test", help="set up when needed and run the test suite", add_help=False)
+    sub.add_parser("test-bpy42", help="the add-on tests on Blender 4.2 LTS (bpy 4.2)", add_help=False)
     p = sub.add_parser("addon", help="build the Blender extension zip into dist/")
     p.add_argument("--wheels", help="folder of wheels to bundle for offline machines")
     args, rest = parser.parse_known_args(argv)
@@ -88,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         return demo()
     if args.command == "test":
         return test(rest)
+    if args.command == "test-bpy42":
+        return test_bpy42(rest)
     if args.command == "addon":
         return addon(args.wheels)
     return 2

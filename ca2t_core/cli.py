@@ -85,12 +85,21 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
             raise
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        # ``finish(status)``, when a command module has one, runs last (the Blender-side
+        # commands leave there before bpy 4.2's crashing teardown can lose the status).
+        p.set_defaults(_run=mod.run, _finish=getattr(mod, "finish", None))
     return parser
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    status = _main(args)
+    if getattr(args, "_finish", None):
+        args._finish(status)
+    return status
+
+
+def _main(args) -> int:
     if getattr(args, "_missing", None):
         print(f"ca2t {args.command}: not available in this build ({args._missing} missing)", file=sys.stderr)
         return 2

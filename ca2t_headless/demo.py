@@ -34,6 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                       "its rest-state ghost, the axis arrow, the moved state)")
 
 
+from .bpy_module_exit import finish  # noqa: E402,F401  (the cli calls it last)
+
+
 def run(args) -> int:
     from .transfer import transfer
     examples = Path(args.examples)

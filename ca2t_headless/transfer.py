@@ -78,6 +78,9 @@ def load_predictor(args):
                      points_per_part=args.points_per_part or None, threshold=args.threshold)
 
 
+from .bpy_module_exit import finish  # noqa: E402,F401  (the cli calls it last)
+
+
 def run(args) -> int:
     t0 = time.perf_counter()
     if args.batch:
