@@ -9,6 +9,11 @@ runner-up) or "full" (also render-and-compare: alternative parts, each part's ne
 either direction, the camera and the magnitude refined by ``render_compare``; ranked by how well
 they explain the photo plus a small prior for agreeing with the network). The first hypothesis
 is the answer, the rest are runners-up. Everything is in the normalized frame.
+
+Where the photo does not decide, the network's answer stands: each hypothesis keeps the
+network's magnitude unless another raises the render score by :data:`MAGNITUDE_GAIN` (a
+silhouette barely says how far a door is open; a moving-part mask, the model's own or given, does,
+and then the render decides). About 400 renders of 64 px at 2048 points per image.
 """
 from __future__ import annotations
 
@@ -27,10 +32,16 @@ from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_mo
 MODES = ("raw", "snap", "full")
 ALTERNATIVE_PARTS = 2         # single parts tried besides the network's moving set
 JOINTS_PER_PART = 3           # nearest candidate lines per part set (both directions each)
-FINALISTS = 4                 # hypotheses that get the full camera + magnitude search
+FINALISTS = 3                 # hypotheses that get the full camera + magnitude search ...
+FINALIST_MARGIN = 0.1         # ... of those screened at most this far below the best
 PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreement (snap cost, part)
 POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
-FINAL_EVALS = 50              # renders of each finalist's camera + magnitude search
+FINAL_EVALS = 40              # renders of each finalist's camera + magnitude search
+MAGNITUDE_EVALS = 10          # then of its magnitude alone at that camera
+# A magnitude other than the network's must raise the render score by this much (silhouette
+# only: the silhouette barely changes with how far a door is open; with a part mask the part's
+# IoU pins it), else the network's magnitude stays.
+MAGNITUDE_GAIN = {False: 0.12, True: 0.0}
 MAX_BODY_SHARE = 0.5          # a part holding more of the points than this is the body, not a candidate
 
 
@@ -145,19 +156,41 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
     target's size), the finalists searched over camera and magnitude from there, the best
     polished; ranked by render score minus the weighted prior. Each search starts from the
     network's camera: a camera fitted to one hypothesis is biased against the others."""
+    scenes = {}
+
     def scene_of(h):
-        return ArticulatedScene(points, h.moving_parts[labels], h.motion, targets)
+        if id(h) not in scenes:
+            scenes[id(h)] = ArticulatedScene(points, h.moving_parts[labels], h.motion, targets)
+        return scenes[id(h)]
+    gain = MAGNITUDE_GAIN[targets.part is not None]
     for h in hyps:
         sc = scene_of(h)
         start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,
                      sc.initial_margin(pose, h.motion.magnitude), h.motion.magnitude)
-        v, s = magnitude_sweep(sc, start, default_magnitudes(h.motion.type, h.motion.magnitude))
+        h.extra["network_magnitude"] = h.motion.magnitude
+        v, s, _ = magnitude_sweep(sc, start, default_magnitudes(h.motion.type, h.motion.magnitude),
+                                  keep=h.motion.magnitude, gain=gain)
         h.extra["view"], h.render_score = v, s
         h.score = s - PRIOR_WEIGHT * h.prior
     hyps.sort(key=lambda h: -h.score)
-    for rank, h in enumerate(hyps[:FINALISTS]):
+    finalists = [h for h in hyps[:FINALISTS] if h.score >= hyps[0].score - FINALIST_MARGIN]
+    for rank, h in enumerate(finalists):
         evals = FINAL_EVALS + (POLISH_EVALS if rank == 0 else 0)
-        h.extra["view"], h.render_score = refine_view(scene_of(h), h.extra["view"], max_evals=evals)
+        sc = scene_of(h)
+        v, s = refine_view(sc, h.extra["view"], max_evals=evals)
+        # The magnitude again at that camera: a sweep (the search only steps locally), then steps.
+        values = np.append(default_magnitudes(h.motion.type, h.extra["network_magnitude"]), v.magnitude)
+        v, s, _ = magnitude_sweep(sc, v, values)
+        v, s = refine_view(sc, v, camera=False, max_evals=MAGNITUDE_EVALS)
+        net = h.extra["network_magnitude"]
+        if abs(v.magnitude - net) > 1e-9:
+            # The camera found here, at the network's magnitude: the other magnitude stays only
+            # when it explains the photo clearly better.
+            at_net = View(v.azimuth, v.elevation, v.inplane, v.fov, v.margin, net)
+            s_net = sc.score(at_net)
+            if s - s_net < gain:
+                v, s = at_net, s_net
+        h.extra["view"], h.render_score = v, s
         h.score = h.render_score - PRIOR_WEIGHT * h.prior
     hyps.sort(key=lambda h: -h.score)
     for h in hyps:

@@ -2,14 +2,15 @@
 
 - :func:`render_masks`: the object's silhouette and its visible moving part, by point splatting
   with a z-buffer, through :meth:`CameraPose.project` (so frame, in-plane sign and vertical fov
-  are those of the dataset). No Blender; about a millisecond at 64 px for a few thousand points.
+  are those of the dataset). No Blender; about half a millisecond at 64 px for 2048 points.
 - :func:`foreground_estimate`: a soft foreground from the photo alone, for models that predict
   no 2D masks: the background is a smooth colour field (quadratic in x, y) fitted robustly to the
   image border, and the foreground is where the photo departs from it.
 - :func:`mask_score`: soft IoU of the rendered silhouette with the target object mask, plus that
   of the visible moving part with the target part mask when one is given.
 - :func:`refine_view`: a local pattern search over the camera (azimuth, elevation, in-plane, FOV,
-  framing) and the motion's magnitude that maximises the score.
+  framing) and the motion's magnitude that maximises the score; :func:`magnitude_sweep` tries a
+  list of magnitudes at one camera (a new one must beat the network's by a given gain).
 
 Targets are (H, W) float maps in [0, 1] in the coordinates of the square network input image,
 which covers the camera's field of view; they are area-averaged to :data:`RENDER_SIZE`. The
@@ -28,7 +29,7 @@ from .motion import PRISMATIC, MotionParams, apply_motion
 
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
-SCENE_POINTS = 2500         # points rendered (an even stride of those given)
+SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)
 PART_WEIGHT = 1.0           # the moving-part IoU's weight next to the silhouette's
 FOV_BOUNDS = (12.0, 75.0)
 MARGIN_BOUNDS = (0.8, 1.8)
@@ -50,23 +51,24 @@ def render_masks(points, moving, pose: CameraPose, size: int = RENDER_SIZE,
     uv, depth = pose.project(points, size, size)
     ok = np.isfinite(uv).all(1) & (depth > 0)
     # A splat of (radius + 1)^2 pixels starting at the nearest pixel corner: the silhouette
-    # grows by radius / 2 pixels at its edges on average.
-    x = np.floor(uv[ok, 0] - 0.5 * radius).astype(np.int64)
-    y = np.floor(uv[ok, 1] - 0.5 * radius).astype(np.int64)
-    mov = np.asarray(moving, bool)[ok]
+    # grows by radius / 2 pixels at its edges on average. The map has a border of ``pad``
+    # pixels that takes every splat off the image (coordinates are clipped into it), so the
+    # writes need no bounds test.
+    pad = radius + 1
+    wide = size + 2 * pad
+    x = np.clip(np.floor(uv[ok, 0] - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
+    y = np.clip(np.floor(uv[ok, 1] - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
+    base = (y + pad) * wide + (x + pad)
+    value = np.where(np.asarray(moving, bool)[ok], 2, 1).astype(np.int8)
     if with_part:
         order = np.argsort(-depth[ok], kind="stable")   # far first: nearer points overwrite
-        x, y, mov = x[order], y[order], mov[order]
+        base, value = base[order], value[order]
     r = np.arange(0, radius + 1)
-    dx, dy = np.meshgrid(r, r, indexing="ij")
-    xs = (x[:, None] + dx.ravel()[None]).ravel()
-    ys = (y[:, None] + dy.ravel()[None]).ravel()
-    ms = np.repeat(mov, dx.size)
-    inside = (xs >= 0) & (xs < size) & (ys >= 0) & (ys < size)
-    flat = ys[inside] * size + xs[inside]
-    label = np.zeros(size * size, np.int8)
-    label[flat] = np.where(ms[inside], 2, 1)        # repeated indices: the last (nearest) write wins
-    label = label.reshape(size, size)
+    offsets = (r[:, None] * wide + r[None, :]).ravel()
+    label = np.zeros(wide * wide, np.int8)
+    # Repeated indices: the last (nearest) write wins.
+    label[(base[:, None] + offsets[None]).ravel()] = np.repeat(value, len(offsets))
+    label = label.reshape(wide, wide)[pad:pad + size, pad:pad + size]
     return label > 0, (label == 2 if with_part else None)
 
 
@@ -181,29 +183,40 @@ class ArticulatedScene:
 
     def __init__(self, points, moving, motion: MotionParams, targets: Targets, size: int = RENDER_SIZE,
                  max_points: int = SCENE_POINTS):
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         stride = max(1, len(points) // max_points)
-        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)[::stride]
+        self.points = points[::stride]
         self.moving = np.asarray(moving, bool).reshape(-1)[::stride]
         self.motion = motion
         self.targets = targets
         self.size = size
         self.evaluations = 0
+        self._cache = None
 
     def articulated(self, magnitude: float) -> np.ndarray:
+        """(N, 3) the points at ``magnitude`` (the last one asked for is kept: a camera search
+        renders one magnitude many times)."""
+        if self._cache is not None and self._cache[0] == magnitude:
+            return self._cache[1]
         p = self.points.copy()
         m = MotionParams(self.motion.type, self.motion.axis, self.motion.origin, magnitude)
         p[self.moving] = apply_motion(p[self.moving], m)
+        self._cache = (magnitude, p, float(np.linalg.norm(p, axis=1).max()))
         return p
 
     def pose(self, view: View, articulated=None) -> CameraPose:
-        pts = self.articulated(view.magnitude) if articulated is None else articulated
+        if articulated is None:
+            self.articulated(view.magnitude)
+            radius = self._cache[2]
+        else:
+            radius = float(np.linalg.norm(articulated, axis=1).max())
         return CameraPose(view.azimuth, view.elevation, view.inplane, view.fov,
-                          fit_distance(pts, view.fov, view.margin))
+                          fit_distance(radius, view.fov, view.margin))
 
     def score(self, view: View) -> float:
         self.evaluations += 1
         pts = self.articulated(view.magnitude)
-        sil, part = render_masks(pts, self.moving, self.pose(view, pts), self.size,
+        sil, part = render_masks(pts, self.moving, self.pose(view), self.size,
                                  with_part=self.targets.part is not None)
         return mask_score(sil, part, self.targets.object, self.targets.part)
 
@@ -262,15 +275,22 @@ def refine_view(scene: ArticulatedScene, view: View, camera: bool = True, magnit
     return View.of(_clip(x, t)), fx
 
 
-def magnitude_sweep(scene: ArticulatedScene, view: View, values) -> tuple:
-    """The best of ``values`` as the magnitude at a fixed camera; returns (View, score)."""
-    best = (view, -np.inf)
+def magnitude_sweep(scene: ArticulatedScene, view: View, values, keep: float = None,
+                    gain: float = 0.0) -> tuple:
+    """The best of ``values`` as the magnitude at a fixed camera; returns (View, score, score at
+    ``keep``). With ``keep`` (one of ``values``, the network's magnitude), another value wins
+    only when it scores at least ``gain`` more."""
+    best, kept = (view, -np.inf), None
     for m in values:
         v = View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m))
         s = scene.score(v)
+        if keep is not None and abs(float(m) - abs(keep)) < 1e-12:
+            kept = (v, s)
         if s > best[1]:
             best = (v, s)
-    return best
+    if kept is not None and best[1] - kept[1] < gain:
+        best = kept
+    return best[0], best[1], (kept[1] if kept is not None else None)
 
 
 def default_magnitudes(motion_type: str, predicted: float) -> np.ndarray:

@@ -163,6 +163,60 @@ def test_given_the_true_masks_render_and_compare_picks_the_right_door_and_its_ma
     assert any(np.array_equal(h.moving_parts, [False, True, False]) for h in hyps[1:])  # runner-up kept
 
 
+def test_a_photo_that_does_not_decide_keeps_the_network_magnitude(cabinet):
+    points, labels = cabinet
+    # The network's door joint, 10 degrees off the hinge, on a photo of flat grey: nothing in
+    # the photo says how far the door is open, so the magnitude stays the network's.
+    guess = MotionParams(REVOLUTE, tilted([0, 0, 1], 10, [1, 0, 0]), [RIGHT_HINGE, -0.31, 0.0],
+                         np.radians(35)).canonical()
+    grey = np.full((128, 128, 3), 128, np.uint8)
+    hyps = refine(points, labels, np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), guess, 0.95,
+                  CameraPose(20, 15, 0, 40, 2.2), image=grey, mode="full")
+    assert all(h.motion.magnitude == pytest.approx(guess.magnitude, abs=1e-12) for h in hyps)
+    assert abs(hyps[0].motion.axis[2]) == pytest.approx(1.0)  # the joint still snaps to the hinge
+
+
+def test_without_a_part_mask_another_magnitude_needs_a_gain_in_the_render_score(cabinet, monkeypatch):
+    import ca2t_core.refine as R
+    points, labels = cabinet
+    truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(70)).canonical()
+    pose, obj_mask, _ = true_view(points, labels, 2, truth)
+    guess = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(40)).canonical()
+    args = (points, labels, np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), guess, 0.95, pose)
+    monkeypatch.setitem(R.MAGNITUDE_GAIN, False, 0.0)
+    free = refine(*args, object_mask=obj_mask, mode="full")[0]
+    monkeypatch.setitem(R.MAGNITUDE_GAIN, False, np.inf)
+    kept = refine(*args, object_mask=obj_mask, mode="full")[0]
+    assert kept.motion.magnitude == pytest.approx(guess.magnitude)
+    assert abs(np.degrees(free.motion.magnitude - truth.magnitude)) < abs(np.degrees(guess.magnitude - truth.magnitude))
+
+
+def test_refinement_renders_a_bounded_number_of_views(cabinet, monkeypatch):
+    from ca2t_core import render_compare
+    points, labels = cabinet
+    truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(50)).canonical()
+    pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
+    count, score = [0], render_compare.ArticulatedScene.score
+
+    def counted(self, view):
+        count[0] += 1
+        return score(self, view)
+    monkeypatch.setattr(render_compare.ArticulatedScene, "score", counted)
+    guess = MotionParams(REVOLUTE, [0, 0, -1], [LEFT_HINGE, -0.31, 0.0], np.radians(35)).canonical()
+    refine(points, labels, np.array([0.05, 0.6, 0.5]), np.array([False, True, False]), guess, 0.95,
+           pose, object_mask=obj_mask, part_mask=part_mask, mode="full")
+    assert 0 < count[0] <= 450  # ~0.5 ms each at 64 px and 2048 points on one core
+
+
+def test_splats_off_the_image_draw_only_their_visible_pixels():
+    pose = CameraPose(0.0, 0.0, 0.0, 40.0, 3.0)
+    f = pose.focal_px(16) / 16  # a point at x = k * 3 / (f * 16) lands k pixels right of centre
+    pts = np.array([[x * 3.0 / (f * 16), 0.0, 0.0] for x in (-100.0, -8.2, 7.6, 100.0)])
+    sil, part = render_masks(pts, np.array([True, False, True, False]), pose, 16)
+    cols = np.flatnonzero(sil.any(0)).tolist()
+    assert cols == [0, 15] and part[:, 15].any() and not part[:, 0].any()
+
+
 def test_the_foreground_estimate_finds_the_object_on_a_gradient(cabinet):
     points, labels = cabinet
     pose = CameraPose(30.0, 15.0, 0.0, 40.0, fit_distance(points, 40.0, 1.1))
