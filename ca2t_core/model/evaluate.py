@@ -2,7 +2,8 @@
 samples.
 
     ca2t evaluate --data DIR [--checkpoint CKPT] [--split o_split|i_split|all] --json OUT.json
-                  [--grid OUT.png] [--max-samples N]
+                  [--grid OUT.png] [--max-samples N] [--image-ablation grey] [--no-refine]
+                  [--refine-mode raw|snap|full] [--batch-size N]
 
 Default split: the O-split's val samples (``all``: every sample in DIR). Without
 ``--checkpoint`` the shipped weights are used. Per sample, the candidate parts are the object's
@@ -12,6 +13,12 @@ Seg is the per-point accuracy over 1000 of the object's segmentation points, wit
 called moving when its part is (the part-level decision the mesh gets); Chamfer / F1@0.1
 compare those points articulated by the prediction (predicted parts moved by the predicted
 motion) with the points articulated by the truth. Metric definitions: ``ca2t_core.metrics``.
+
+``part_acc`` is the share of samples whose set of moving parts is exactly right (the per-point
+Seg hides a wrong part: the body is most of the points). ``--image-ablation grey`` replaces
+every photo by flat grey: a model that reads the image falls to about FreqMot there. The network
+runs on ``--batch-size`` samples at once; refinement (``--refine-mode``, default the
+Predictor's: snap + render-and-compare) runs per sample after it.
 """
 from __future__ import annotations
 
@@ -34,9 +41,11 @@ PAPER_ROWS = {
                 "mag_r_err_deg": 36.7, "mag_p_err": 0.166, "seg_acc": 0.922, "chamfer": 1.05, "f1_01": 0.425},
 }
 COLUMNS = [("pose_acc30", "Pose", "%"), ("type_acc", "Type", "%"), ("axis_err_deg", "Axis", "deg"),
+           ("axis_median_deg", "Ax-med", "deg"), ("part_acc", "Part", "%"),
            ("origin_l1", "Origin", ""), ("mag_r_err_deg", "Mag-R", "deg"), ("mag_p_err", "Mag-P", ""),
            ("seg_acc", "Seg", "%"), ("chamfer", "Chamf", ""), ("f1_01", "F1@0.1", "%"), ("n", "n", "")]
-HIGHER_IS_BETTER = {"pose_acc30", "type_acc", "seg_acc", "f1_01"}
+HIGHER_IS_BETTER = {"pose_acc30", "type_acc", "seg_acc", "f1_01", "part_acc"}
+GREY = 128  # the flat image of --image-ablation grey
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -50,19 +59,43 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of point sampling and the baselines' draws")
     p.add_argument("--device", default="cpu")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--image-ablation", choices=("none", "grey"), default="none",
+                   help="grey: replace every photo by flat grey (does the model read the image?)")
+    p.add_argument("--refine-mode", choices=("raw", "snap", "full"), default=None,
+                   help="raw: the network alone; snap: joints snapped to the part's geometry; full: "
+                   "snap + render-and-compare against the photo (default: full, as the add-on)")
+    p.add_argument("--no-refine", action="store_true", help="the same as --refine-mode raw")
+    p.add_argument("--batch-size", type=int, default=32, help="samples per network pass (default 32)")
+    p.add_argument("--camera-noise", type=float, default=None, metavar="DEG",
+                   help="pixel-aligned models: read the photo with the true camera plus Gaussian angle "
+                   "noise of DEG degrees instead of the predicted camera (how accuracy falls with the "
+                   "camera error)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads (default: the cores, at most 4)")
 
 
 def run(args) -> int:
+    import torch
     from ..dataset import RenderedDataset, load_split
     from .predictor import Predictor
+    torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     predictor = Predictor(args.checkpoint, device=args.device)
     ids = load_split(args.data, args.split, "val")
     if args.max_samples and len(ids) > args.max_samples:
         ids = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, args.max_samples).round().astype(int)]
     # Images go through the Predictor's own loading (the path a user's photo takes): no cache.
     data = RenderedDataset(args.data, predictor.config, ids, images=False)
+    from ..errors import InputError
+    if args.batch_size < 1:
+        raise InputError(f"--batch-size must be at least 1, not {args.batch_size}")
+    if args.max_samples is not None and args.max_samples < 1:
+        raise InputError(f"--max-samples must be at least 1, not {args.max_samples}")
+    mode = "raw" if args.no_refine else (args.refine_mode or predictor.refine_mode)
     table, qualitative = evaluate(data, predictor, seed=args.seed, progress=not args.no_progress,
-                                  keep=8 if args.grid else 0)
+                                  keep=8 if args.grid else 0, grey=args.image_ablation == "grey",
+                                  refine=mode, batch_size=args.batch_size, camera_noise=args.camera_noise)
+    table["settings"] = {"refine": mode, "image_ablation": args.image_ablation, "split": args.split,
+                         "checkpoint": str(predictor.path), "camera_noise_deg": args.camera_noise}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
     print(format_table(table, args.split))
@@ -73,57 +106,95 @@ def run(args) -> int:
     return 0
 
 
-def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 0):
+def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 0, grey: bool = False,
+             refine: str = "raw", batch_size: int = 32, camera_noise: float = None):
     """Score CA2T-Net (``predictor``) and the baselines on every sample of ``data``.
 
-    Returns ``{method: aggregate row}`` and up to ``keep`` qualitative records (evenly spaced
-    samples) for :func:`draw_grid`.
+    ``grey``: every image replaced by flat grey; ``refine``: the Predictor's refinement mode
+    (raw / snap / full); ``camera_noise`` (degrees): the pixel-aligned features read the photo
+    with the true camera plus that much angle noise (None: the predicted camera, as in use).
+    Returns ``{method: aggregate row}`` and up to ``keep`` qualitative
+    records (evenly spaced samples) for :func:`draw_grid`.
     """
     from tqdm import tqdm
     from ..camera import CameraPose, rotation_errors_deg
     from ..dataset import choose, load_image
-    from ..metrics import aggregate, score_sample
+    from ..metrics import aggregate, axis_error_deg, score_sample
     from ..motion import MotionParams
     from .baselines import FreqMot, RandMot
+    from .predictor import REFINE_POINTS
     if not predictor.baselines:
         from ..errors import WeightsError
         raise WeightsError(f"{predictor.path} holds no baseline statistics; use a checkpoint written by `ca2t train`")
     baselines = [RandMot(predictor.baselines), FreqMot(predictor.baselines)]
     cfg = predictor.config
     results = {m: [] for m in METHODS}
+    parts_right = {m: [] for m in METHODS}
     keep_at = set(np.linspace(0, len(data) - 1, keep).round().astype(int).tolist()) if keep else set()
     qualitative = []
     k = predictor.points_per_part
-    for i in tqdm(range(len(data)), desc="evaluate", unit="sample", disable=not progress):
-        obj = data.objects[data.object_index[i]]
-        meta = data.meta[i]
-        gt = MotionParams.from_dict(meta["motion"]).canonical()
-        rng = np.random.default_rng([seed, i])
-        sp = choose(rng, len(obj.shape_points), cfg.shape_points)
-        n_links = len(obj.link_names)
-        parts = obj.part_points[:, :k] if obj.part_points.shape[1] >= k else \
-            obj.part_points[:, choose(rng, obj.part_points.shape[1], k)]
-        q_labels = np.repeat(np.arange(n_links), parts.shape[1])
-        image = load_image(data.root / "samples" / f"{data.ids[i]}.png", cfg.resolution)
-        pp = predictor.predict_points(image, obj.shape_points[sp], obj.shape_labels[sp],
-                                      parts.reshape(-1, 3), q_labels)
-        _, _, moving = predictor.decide_parts(pp.point_probabilities.reshape(n_links, -1))
-        seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
-        seg_pts, seg_lab = obj.seg_points[seg], obj.seg_labels[seg]
-        gt_moving = data.moving_links[i][seg_lab]
-        preds = {"ca2t": (pp.angles, pp.motion, moving)}
-        shares = obj.area_shares()
-        for b in baselines:
-            bp = b.predict(shares, rng)
-            preds[b.name] = (bp.angles, bp.motion.canonical(), bp.moving_parts)
-        for name, (angles, motion, mov) in preds.items():
-            err = float(rotation_errors_deg(angles, data.angles[i])[0])
-            results[name].append(score_sample(err, motion, gt, seg_pts, mov[seg_lab], gt_moving))
-        if i in keep_at:
-            qualitative.append({"image": image, "pose": CameraPose.from_dict(meta["pose"]),
-                                "points": seg_pts, "gt_moving": gt_moving, "gt": gt,
-                                "pred_moving": moving[seg_lab], "pred": pp.motion, "id": data.ids[i]})
-    return {m: aggregate(r) for m, r in results.items()}, qualitative
+    bar = tqdm(total=len(data), desc="evaluate", unit="sample", disable=not progress)
+    for start in range(0, len(data), max(1, int(batch_size))):
+        idx = list(range(start, min(len(data), start + int(batch_size))))
+        rngs, inputs = {}, []
+        for i in idx:
+            obj = data.objects[data.object_index[i]]
+            rng = np.random.default_rng([seed, i])
+            sp = choose(rng, len(obj.shape_points), cfg.shape_points)
+            parts = obj.part_points[:, :k] if obj.part_points.shape[1] >= k else \
+                obj.part_points[:, choose(rng, obj.part_points.shape[1], k)]
+            image = np.full((cfg.resolution, cfg.resolution, 3), GREY, np.uint8) if grey else \
+                load_image(data.root / "samples" / f"{data.ids[i]}.png", cfg.resolution)
+            rngs[i] = rng
+            inputs.append((image, obj.shape_points[sp], obj.shape_labels[sp], parts.reshape(-1, 3),
+                           np.repeat(np.arange(len(obj.link_names)), parts.shape[1])))
+        cams = None
+        if camera_noise is not None:
+            from ..dataset import camera_matrix_np
+            cams = []
+            for i in idx:
+                pose = data.meta[i]["pose"]
+                noise = np.random.default_rng([seed, i, 3]).normal(0, 1, 3) * [1, 1, 0.5] * float(camera_noise)
+                cams.append(camera_matrix_np(np.array([pose["azimuth"], pose["elevation"], pose["inplane"]])
+                                             + noise, pose["fov"], pose["distance"]))
+        pps = predictor.predict_points_batch(*zip(*inputs), cameras=cams)
+        for i, pp, (image, *_rest) in zip(idx, pps, inputs):
+            obj = data.objects[data.object_index[i]]
+            meta, rng = data.meta[i], rngs[i]
+            gt = MotionParams.from_dict(meta["motion"]).canonical()
+            n_links = len(obj.link_names)
+            mean, _, moving = predictor.decide_parts(pp.point_probabilities.reshape(n_links, -1))
+            if refine != "raw":
+                r = choose(rng, len(obj.seg_points), REFINE_POINTS)
+                pp, moving, _ = predictor.refine_points(image, pp, obj.seg_points[r], obj.seg_labels[r],
+                                                        mean, moving, refine)
+            seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
+            seg_pts, seg_lab = obj.seg_points[seg], obj.seg_labels[seg]
+            gt_moving = data.moving_links[i][seg_lab]
+            preds = {"ca2t": (pp.angles, pp.motion, moving)}
+            shares = obj.area_shares()
+            for b in baselines:
+                bp = b.predict(shares, rng)
+                preds[b.name] = (bp.angles, bp.motion.canonical(), bp.moving_parts)
+            for name, (angles, motion, mov) in preds.items():
+                err = float(rotation_errors_deg(angles, data.angles[i])[0])
+                results[name].append(score_sample(err, motion, gt, seg_pts, mov[seg_lab], gt_moving))
+                parts_right[name].append(bool(np.array_equal(np.asarray(mov, bool), data.moving_links[i])))
+            if i in keep_at:
+                qualitative.append({"image": image, "pose": CameraPose.from_dict(meta["pose"]),
+                                    "points": seg_pts, "gt_moving": gt_moving, "gt": gt,
+                                    "pred_moving": moving[seg_lab], "pred": pp.motion, "id": data.ids[i]})
+        bar.update(len(idx))
+    bar.close()
+    table = {}
+    for m, r in results.items():
+        row = aggregate(r)
+        row["part_acc"] = float(np.mean(parts_right[m])) if parts_right[m] else float("nan")
+        axes = axis_error_deg([x.pred.axis for x in r], [x.pred.magnitude for x in r],
+                              [x.gt.axis for x in r], [x.gt.magnitude for x in r]) if r else []
+        row["axis_median_deg"] = float(np.median(axes)) if len(axes) else float("nan")
+        table[m] = row
+    return table, qualitative
 
 
 def _fmt(key: str, v) -> str:

@@ -151,10 +151,14 @@ class Predictor:
         return self.predict_points_batch([image], [shape_points], [shape_labels], [query_points],
                                          [query_labels])[0]
 
-    def predict_points_batch(self, images, shape_points, shape_labels, query_points, query_labels) -> list:
+    def predict_points_batch(self, images, shape_points, shape_labels, query_points, query_labels,
+                             cameras=None) -> list:
         """:meth:`predict_points` for several samples in one network pass (evaluation): lists
         of the same arguments, one entry per sample; every sample must have the same number of
-        shape points, query point counts may differ. Returns a list of PointPrediction."""
+        shape points, query point counts may differ. ``cameras`` (B, 3, 4)
+        (``network.camera_matrices``): the cameras of the pixel-aligned features instead of the
+        pose branch's (the camera-error study of ``ca2t evaluate --camera-noise``). Returns a
+        list of PointPrediction."""
         import torch
         import torch.nn.functional as F
         from ..dataset import load_image
@@ -170,7 +174,9 @@ class Predictor:
         with torch.no_grad():
             enc, parts = self.model.encode(images_to_tensor(img, dev), torch.from_numpy(sp).to(dev),
                                            torch.from_numpy(sl).to(dev),
-                                           torch.arange(n, dtype=torch.long, device=dev), n_parts)
+                                           torch.arange(n, dtype=torch.long, device=dev), n_parts,
+                                           None if cameras is None else
+                                           torch.as_tensor(np.asarray(cameras, np.float32)).to(dev))
             out = self.model.heads(enc)
             # queries padded to the longest (padding repeats the first point; its result is dropped)
             q_max = max(len(q) for q in qps)

@@ -49,6 +49,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--export-fp16", default=None, metavar="PATH",
                    help="after training, write shippable fp16 weights (+ config, baseline statistics)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--threads", type=int, default=None,
+                   help="torch CPU threads per process (default: the cores, at most 4)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="start from these weights (checkpoint or shipped file): tensors whose names and "
                    "shapes match are loaded, new layers keep their (zero) initialisation")
@@ -248,6 +250,7 @@ def train(args) -> int:
     from .losses import ca2t_loss
     from .network import CA2TNet
 
+    torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))

@@ -1,0 +1,84 @@
+"""``ca2t evaluate``'s image-use study: part_acc, the grey-image ablation, batched inference that
+gives what per-sample inference gives, and the camera-noise option of pixel-aligned models."""
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from ca2t_core.dataset import RenderedDataset, load_split
+from ca2t_core.model import evaluate as ev
+from ca2t_core.model.predictor import Predictor
+from synthetic_data import make_dataset
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A tiny pixel-aligned model with mask heads trained a few steps on the synthetic set."""
+    from ca2t_core.cli import main
+    root = tmp_path_factory.mktemp("eval")
+    data = make_dataset(root / "data", n_objects=6, views=4, resolution=32)
+    out = root / "m.pt"
+    assert main(["train", "--data", str(data), "--out", str(out), "--preset", "tiny", "--max-steps", "3",
+                 "--no-progress", "--threads", "1", "--set", "pixel_aligned=true",
+                 "--set", "lambda_mask=1.0"]) == 0
+    return data, out
+
+
+def test_table_has_part_acc_and_batches_agree_with_single_samples(trained):
+    data_dir, ck = trained
+    predictor = Predictor(ck, refine="raw")
+    data = RenderedDataset(data_dir, predictor.config, load_split(data_dir, "all", "val"), images=False)
+    one, _ = ev.evaluate(data, predictor, progress=False, batch_size=1)
+    many, _ = ev.evaluate(data, predictor, progress=False, batch_size=7)
+    for m in ev.METHODS:
+        for key in ("part_acc", "axis_median_deg", "type_acc", "axis_err_deg", "seg_acc"):
+            assert 0 <= one[m][key] <= (1 if key in ("part_acc", "type_acc", "seg_acc") else 180)
+            assert one[m][key] == pytest.approx(many[m][key], abs=1e-4), (m, key)
+    # part_acc counts exact sets: it never exceeds the share of samples with every point right
+    grey, _ = ev.evaluate(data, predictor, progress=False, grey=True)
+    assert grey["ca2t"]["n"] == one["ca2t"]["n"]
+
+
+def test_grey_images_reach_the_network_as_flat_grey(trained, monkeypatch):
+    data_dir, ck = trained
+    predictor = Predictor(ck, refine="raw")
+    data = RenderedDataset(data_dir, predictor.config, load_split(data_dir, "all", "val"), images=False)
+    seen = []
+    real = predictor.predict_points_batch
+
+    def spy(images, *rest, **kw):
+        seen.extend(np.asarray(im) for im in images)
+        return real(images, *rest, **kw)
+
+    monkeypatch.setattr(predictor, "predict_points_batch", spy)
+    ev.evaluate(data, predictor, progress=False, grey=True)
+    assert seen and all(im.min() == im.max() == ev.GREY for im in seen)
+
+
+def test_pixel_aligned_predictions_carry_masks_and_follow_the_camera(trained):
+    data_dir, ck = trained
+    predictor = Predictor(ck, refine="raw")
+    data = RenderedDataset(data_dir, predictor.config, load_split(data_dir, "all", "val"), images=False)
+    exact, _ = ev.evaluate(data, predictor, progress=False, camera_noise=0.0)
+    noisy, _ = ev.evaluate(data, predictor, progress=False, camera_noise=60.0)
+    assert exact["ca2t"]["n"] == noisy["ca2t"]["n"]
+    assert exact["ca2t"] != noisy["ca2t"], "the camera the photo is read with changes the answer"
+    obj = data.objects[0]
+    pp = predictor.predict_points(np.zeros((40, 40, 3), np.uint8), obj.shape_points[:128],
+                                  obj.shape_labels[:128], obj.seg_points[:50], obj.seg_labels[:50])
+    r = predictor.config.resolution
+    assert pp.object_mask.shape == pp.part_mask.shape == (r, r)
+    assert 0 <= pp.object_mask.min() and pp.part_mask.max() <= 1
+
+
+def test_cli_writes_the_new_keys(trained, tmp_path):
+    data_dir, ck = trained
+    from ca2t_core.cli import main
+    out = tmp_path / "t.json"
+    assert main(["evaluate", "--data", str(data_dir), "--checkpoint", str(ck), "--split", "all", "--json",
+                 str(out), "--no-refine", "--image-ablation", "grey", "--batch-size", "5", "--no-progress",
+                 "--threads", "1"]) == 0
+    table = json.loads(out.read_text())
+    assert {"ca2t", "randmot", "freqmot"} <= set(table)
+    assert "part_acc" in table["ca2t"] and table["settings"]["image_ablation"] == "grey"
