@@ -227,3 +227,27 @@ def test_the_foreground_estimate_finds_the_object_on_a_gradient(cabinet):
     image += np.random.default_rng(0).normal(0, 4, image.shape)
     fg = foreground_estimate(np.clip(image, 0, 255).astype(np.uint8))
     assert soft_iou(render_masks(points, labels == 1, pose, 64)[0], fg) > 0.8
+
+
+def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, monkeypatch):
+    import addon_support as S
+
+    import ca2t_core.refine as R
+    from ca2t_core.model.predictor import PointPrediction, Predictor
+    points, labels = cabinet
+    truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(50)).canonical()
+    pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
+    seen = []
+
+    def recording(points, labels, hyps, pose, targets):
+        seen.append(targets)
+        return hyps
+    monkeypatch.setattr(R, "_render_and_compare", recording)
+    predictor = Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"))
+    pp = PointPrediction(np.array([pose.azimuth, pose.elevation, pose.inplane]), truth, np.zeros(3), 0.9,
+                         object_mask=obj_mask, part_mask=part_mask)
+    predictor.refine_points(np.full((128, 128, 3), 128, np.uint8), pp, points, labels,
+                            np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), "full")
+    (targets,) = seen
+    assert not targets.estimated and targets.part is not None  # the masks, not the photo's estimate
+    np.testing.assert_allclose(targets.part.mean(), part_mask.mean(), rtol=1e-5)
