@@ -6,9 +6,11 @@ predicted hinge and keyframes the motion; the prediction stays editable and expo
 glTF or URDF.
 
 Modules: ``properties`` (what is stored in the .blend), ``apply`` (the bpy side of applying a
-prediction), ``operators``, ``panels``, ``preferences``, ``export``. The library ``ca2t_core``
-(no bpy) comes with the built extension as a wheel that Blender installs into its managed
-extension site-packages (``package.py``); in a source checkout it is the repository's own package.
+prediction), ``operators``, ``panels``, ``preferences``, ``export``, ``joint_fix`` (the fix
+buttons: snap the axis, snap to the part's edges, pivot to a vertex, switch the joint type). The
+library ``ca2t_core`` (no bpy) comes with the built extension as a wheel that Blender installs
+into its managed extension site-packages (``package.py``); in a source checkout it is the
+repository's own package.
 """
 from __future__ import annotations
 
@@ -26,10 +28,10 @@ if bpy.app.version < (4, 2, 0):
                       f"{bpy.app.version_string}. Install the zip in Blender 4.2+ "
                       "(Edit > Preferences > Get Extensions > Install from Disk)")
 
-from . import joint_operators, operators, panels, preferences, properties  # noqa: E402
+from . import joint_fix, joint_operators, operators, panels, preferences, properties  # noqa: E402
 
 _classes = (*properties.classes, *preferences.classes, *operators.classes, *panels.classes,
-            *joint_operators.classes, *joint_operators.panel_classes)
+            *joint_operators.classes, *joint_operators.panel_classes, *joint_fix.classes)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import apply, preferences
+from . import apply, joint_fix, preferences
 
 
 class _Panel:
@@ -83,6 +83,7 @@ class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
         row = col.row(align=True)
         row.operator("object.ca2t_flip", icon="ARROW_LEFTRIGHT")
         row.operator("object.ca2t_reset", icon="LOOP_BACK")
+        joint_fix.draw_buttons(col, r)
         col.operator("object.ca2t_revert", icon="UNLINKED")
 
 
