@@ -141,7 +141,10 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
         for cost, c in _nearest_lines(ranked, JOINTS_PER_PART):
             hyps.append(Hypothesis(parts.copy(), snapped_motion(c, motion), pose, 0.0,
                                    prior=cost + part_prior, source=f"snap:{c.kind}"))
-        if k == 0 and not ranked_candidates(cands, motion, type_probability, SNAP_TOLERANCE_DEG):
+        # The network's own joint stays in the running where no candidate of its type is near
+        # it (a line of the other type may be: a slide along a door's edge direction).
+        if k == 0 and not any(c.motion.type == motion.type for _, c in
+                              ranked_candidates(cands, motion, type_probability, SNAP_TOLERANCE_DEG)):
             hyps.append(Hypothesis(parts.copy(), motion.canonical(), pose, 0.0, prior=1.0, source="network"))
     if mode == "snap":
         return hyps + [raw] if hyps else [raw]

@@ -251,3 +251,16 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
     (targets,) = seen
     assert not targets.estimated and targets.part is not None  # the masks, not the photo's estimate
     np.testing.assert_allclose(targets.part.mean(), part_mask.mean(), rtol=1e-5)
+
+
+def test_a_network_joint_with_no_candidate_of_its_type_near_stays_in_the_running(cabinet):
+    points, labels = cabinet
+    # A slide of the right door into the body: the only slide near it is blocked, revolute lines
+    # along the door's thickness are near; the network's prismatic joint must stay a hypothesis.
+    pred = MotionParams(PRISMATIC, [0, 1, 0], [0.2, -0.31, 0.0], 0.5).canonical()
+    grey = np.full((64, 64, 3), 128, np.uint8)
+    hyps = refine(points, labels, np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), pred, 0.99,
+                  CameraPose(20, 15, 0, 40, 2.2), image=grey, mode="full")
+    raw = [h for h in hyps if h.source == "network"]
+    assert raw and raw[0].motion.type == PRISMATIC and np.allclose(raw[0].motion.axis, pred.axis)
+    assert hyps[0].motion.type == PRISMATIC  # a photo that says nothing leaves the network's type
