@@ -221,15 +221,13 @@ def camera_matrix_np(angles, fov: float, distance: float) -> np.ndarray:
 
 def load_image(image, resolution: int) -> np.ndarray:
     """(res, res, 3) uint8 RGB from a path or an (H, W, 3|4) uint8 array, resized (bilinear,
-    antialiased) to ``resolution`` square. Non-square images are centre-cropped first."""
+    antialiased) to ``resolution`` square. Files go through the one image loader
+    (``ca2t_core.image_io``: EXIF orientation, transparency on grey, 16-bit as display values);
+    non-square images are padded to a square around the photo (not cropped), as there."""
     from PIL import Image
+    from .image_io import check_size, composite, read_image, to_square
     if isinstance(image, (str, os.PathLike)):
-        try:
-            with Image.open(image) as im:
-                im = im.convert("RGB")
-                im.load()
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{image}: cannot read the image ({exc}); give a PNG or JPEG file") from exc
+        a = read_image(image)
     else:
         a = np.asarray(image)
         if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 2 or a.shape[1] < 2:
@@ -238,11 +236,10 @@ def load_image(image, resolution: int) -> np.ndarray:
             if np.issubdtype(a.dtype, np.floating) and np.nanmax(a) <= 1.0:
                 a = np.clip(a * 255.0 + 0.5, 0, 255)
             a = np.clip(a, 0, 255).astype(np.uint8)
-        im = Image.fromarray(np.ascontiguousarray(a[..., :3]))
-    w, h = im.size
-    if w != h:
-        s = min(w, h)
-        im = im.crop(((w - s) // 2, (h - s) // 2, (w - s) // 2 + s, (h - s) // 2 + s))
+        a = composite(a) if a.shape[2] == 4 else a
+    if a.shape[0] != a.shape[1]:
+        a = to_square(a)
+    im = Image.fromarray(np.ascontiguousarray(a[..., :3]))
     if im.size != (resolution, resolution):
         im = im.resize((resolution, resolution), Image.BILINEAR, reducing_gap=None)
     return np.asarray(im, dtype=np.uint8)

@@ -101,7 +101,7 @@ def test_motion_comes_back_in_the_callers_frame(weights, image):
 
 
 def test_no_part_passing_falls_back_to_the_most_probable(weights, image):
-    p = Predictor(weights, threshold=1.0)       # "more than 100%" never passes
+    p = Predictor(weights, threshold=1.0, refine="raw")  # "more than 100%" never passes; the network alone
     v, f = cabinet()
     pred = p.predict(image, v, f)
     assert pred.moving_parts.sum() == 1
