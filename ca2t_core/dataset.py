@@ -84,9 +84,17 @@ def list_sample_ids(root) -> list:
 
 
 def load_split(root, split: str, part: str) -> list:
-    """Sample ids of ``split`` ('o_split', 'i_split' or 'all') and ``part`` ('train', 'val')."""
+    """Sample ids of ``split`` ('o_split', 'i_split' or 'all') and ``part`` ('train', 'val'),
+    those present on disk (see :func:`split_samples` for the ones missing)."""
+    return split_samples(root, split, part)[0]
+
+
+def split_samples(root, split: str, part: str) -> tuple:
+    """``(present, missing)``: the ids ``splits.json`` lists for ``split`` / ``part`` whose PNG and
+    JSON are both in ``root/samples``, and those it lists without them (in its order). ``all``
+    is every complete sample, none missing."""
     if split == "all":
-        return list_sample_ids(root)
+        return list_sample_ids(root), []
     if split not in SPLITS:
         raise InputError(f"unknown split {split!r}; use one of {', '.join(SPLITS)} or all")
     path = Path(root) / "splits.json"
@@ -96,7 +104,8 @@ def load_split(root, split: str, part: str) -> list:
     if split not in splits or part not in splits[split]:
         raise InputError(f"{path}: no {split}/{part} list")
     present = set(list_sample_ids(root))
-    return [i for i in splits[split][part] if i in present]
+    listed = splits[split][part]
+    return [i for i in listed if i in present], [i for i in listed if i not in present]
 
 
 def motion_type_index(name: str) -> int:

@@ -82,3 +82,34 @@ def test_cli_writes_the_new_keys(trained, tmp_path):
     table = json.loads(out.read_text())
     assert {"ca2t", "randmot", "freqmot"} <= set(table)
     assert "part_acc" in table["ca2t"] and table["settings"]["image_ablation"] == "grey"
+
+
+def test_missing_samples_are_named_and_counted(trained, tmp_path, capsys):
+    """A split that lists samples gone from samples/ says so (count and first ids) and carries
+    the count into the JSON's settings; with every one gone it refuses."""
+    import shutil
+    from ca2t_core.cli import main
+    data_dir, ck = trained
+    data = tmp_path / "data"
+    shutil.copytree(data_dir, data, ignore=shutil.ignore_patterns("cache"))
+    val = json.loads((data / "splits.json").read_text())["o_split"]["val"]
+    gone = val[1]
+    (data / "samples" / f"{gone}.png").unlink()
+    out = tmp_path / "t.json"
+    argv = ["evaluate", "--data", str(data), "--checkpoint", str(ck), "--json", str(out), "--no-refine",
+            "--no-progress", "--threads", "1"]
+    capsys.readouterr()
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    warning = [line for line in err.splitlines() if "warning" in line]
+    assert len(warning) == 1
+    assert f"1 of the {len(val)} o_split val samples" in warning[0] and gone in warning[0]
+    table = json.loads(out.read_text())
+    assert table["settings"]["missing_samples"] == 1
+    assert table["ca2t"]["n"] == len(val) - 1
+    for sid in val:
+        (data / "samples" / f"{sid}.json").unlink(missing_ok=True)
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert f"error: none of the {len(val)} o_split val samples" in err and val[0] in err
+    assert "Traceback" not in err
