@@ -6,8 +6,9 @@ predicted hinge and keyframes the motion; the prediction stays editable and expo
 glTF or URDF.
 
 Modules: ``properties`` (what is stored in the .blend), ``apply`` (the bpy side of applying a
-prediction), ``operators``, ``panels``, ``preferences``, ``export``, ``joint_fix`` (the fix
-buttons: snap the axis, snap to the part's edges, pivot to a vertex, switch the joint type). The
+prediction), ``operators``, ``panels``, ``preferences`` (with ``installer``: the background
+"Install PyTorch"), ``export``, ``joint_fix`` (the fix buttons: snap the axis, snap to the
+part's edges, pivot to a vertex, switch the joint type). The
 library ``ca2t_core`` (no bpy) comes with the built extension as a wheel that Blender installs
 into its managed extension site-packages (``package.py``); in a source checkout it is the
 repository's own package.
@@ -67,6 +68,7 @@ def _forget_modules() -> None:
 
 
 def unregister():
+    preferences.stop_install("stopped because the add-on was disabled")
     bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
     properties.unregister_properties()
     _unregister_classes()

@@ -9,12 +9,13 @@ the user names (an existing Python 3.11 environment), then on Blender's own path
 import importlib
 import importlib.util
 import os
-import subprocess
 import sys
 import time
 
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
+
+from . import installer
 
 ADDON = __package__
 
@@ -113,8 +114,7 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
         layout = self.layout
         box = layout.box()
         box.label(text=torch_status(), icon="INFO")
-        row = box.row()
-        row.operator("wm.ca2t_install_torch", icon="IMPORT")
+        draw_install(box)
         box.prop(self, "site_packages")
         layout.prop(self, "checkpoint")
         layout.prop(self, "device")
@@ -141,45 +141,174 @@ def get(context=None):
     return addon.preferences if addon is not None else _Defaults()
 
 
+def online_access() -> bool:
+    """Blender's Allow Online Access (Preferences > System > Network), as Blender started with it."""
+    return bool(getattr(bpy.app, "online_access", True))
+
+
+def install_commands(target: str) -> list:
+    """The commands "Install PyTorch" runs (tests put a stand-in for pip here)."""
+    return installer.pip_commands(sys.executable, target, PINNED, TORCH_INDEX, "https://pypi.org/simple")
+
+
+_INSTALL: dict = {"runner": None}  # the install running or last run in this session
+
+
+def install_runner():
+    """The ``CommandRunner`` of the install running or last run (None before the first)."""
+    return _INSTALL["runner"]
+
+
+def start_install(target: str):
+    """Start the install of ``PINNED`` into ``target`` in the background; returns its runner."""
+    runner = installer.CommandRunner(install_commands(target), weights=(1, 19), optional={0})
+    _INSTALL["runner"] = runner
+    _INSTALL["target"] = target
+    return runner.start()
+
+
+def stop_install(reason: str = "cancelled") -> bool:
+    """Terminate a running install (Cancel, the add-on disabled); False when none runs."""
+    runner = install_runner()
+    return runner is not None and runner.cancel(reason)
+
+
+def finish_install(runner) -> tuple:
+    """``(report level, message)`` of a run that is over; on success the new folder goes on
+    ``sys.path`` and the status line is read again."""
+    target = _INSTALL.get("target", "")
+    if runner.state == "done":
+        add_dependency_paths()
+        _STATUS["time"] = -1e9  # show the new state at the next redraw
+        return "INFO", f"PyTorch installed into {target}"
+    if runner.state == "cancelled":
+        return "WARNING", f"Installing PyTorch cancelled: {runner.message}; nothing more is installed"
+    return "ERROR", (f"Installing PyTorch failed ({runner.message}). Check the internet connection, "
+                     "or set 'Extra site-packages' to an environment with torch")
+
+
+def _tag_redraw(context) -> None:
+    for window in context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.type == "PREFERENCES":
+                area.tag_redraw()
+
+
 class WM_OT_ca2t_install_torch(bpy.types.Operator):
-    """Install PyTorch (CPU) and Pillow into this extension's own folder with pip (needs the
-    internet)"""
+    """Install PyTorch (CPU) and Pillow into this extension's own folder with pip, in the
+    background (needs the internet)"""
 
     bl_idname = "wm.ca2t_install_torch"
     bl_label = "Install PyTorch"
 
-    def execute(self, context):
-        if not getattr(bpy.app, "online_access", True):
+    _timer = None
+    _runner = None
+
+    @classmethod
+    def poll(cls, context):
+        runner = install_runner()
+        if runner is not None and runner.running:
+            cls.poll_message_set("The install is running: wait for it, or Cancel it")
+            return False
+        return True
+
+    def _start(self):
+        """The started runner (it may have failed to start), or None after reporting why the
+        install may not run."""
+        if not online_access():
             self.report({"ERROR"}, "Online access is off (Preferences > System > Network > Allow "
                                    "Online Access): turn it on to install PyTorch, or set 'Extra "
                                    "site-packages' to an environment with torch")
-            return {"CANCELLED"}
+            return None
         target = user_site_packages(create=True)
         if not target:
             self.report({"ERROR"}, "The add-on is not installed as an extension; install torch into "
                                    "a Python 3.11 environment and set 'Extra site-packages'")
+            return None
+        return start_install(target)
+
+    def _end(self, runner):
+        level, message = finish_install(runner)
+        self.report({level}, message)
+        return {"FINISHED"} if runner.state == "done" else {"CANCELLED"}
+
+    # -- scripts and background mode: the same runner, waited for -------------------------------
+    def execute(self, context):
+        runner = self._start()
+        if runner is None:
             return {"CANCELLED"}
-        py = sys.executable
+        runner.wait()
+        return self._end(runner)
+
+    # -- the button: a modal timer polls the runner, Blender stays responsive -------------------
+    def invoke(self, context, event):
+        if context.window is None:  # no event loop (background mode)
+            return self.execute(context)
+        runner = self._start()
+        if runner is None:
+            return {"CANCELLED"}
+        if not runner.running:  # pip could not even start
+            return self._end(runner)
+        self._runner = runner
         wm = context.window_manager
-        wm.progress_begin(0, 2)
-        try:
-            subprocess.run([py, "-m", "ensurepip"], check=False, capture_output=True)
-            wm.progress_update(1)
-            proc = subprocess.run([py, "-m", "pip", "install", "--upgrade", "--target", target,
-                                   "--index-url", TORCH_INDEX,
-                                   "--extra-index-url", "https://pypi.org/simple", *PINNED],
-                                  capture_output=True, text=True)
-        finally:
-            wm.progress_end()
-        if proc.returncode != 0:
-            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["pip failed"]
-            self.report({"ERROR"}, f"Installing PyTorch failed: {tail[0]}. Check the internet "
-                                   "connection, or set 'Extra site-packages' to an environment with torch")
+        self._timer = wm.event_timer_add(0.25, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        state = self._runner.poll()
+        _tag_redraw(context)
+        if state == "running":
+            return {"PASS_THROUGH"}
+        context.window_manager.event_timer_remove(self._timer)
+        self._timer = None
+        return self._end(self._runner)
+
+    def cancel(self, context):
+        """Blender ends the operator (its window closed, another file loaded): pip stops too."""
+        stop_install("stopped because Blender ended the install")
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            self._timer = None
+
+
+class WM_OT_ca2t_install_cancel(bpy.types.Operator):
+    """Stop the running PyTorch install (terminates pip)"""
+
+    bl_idname = "wm.ca2t_install_cancel"
+    bl_label = "Cancel Install"
+
+    @classmethod
+    def poll(cls, context):
+        runner = install_runner()
+        return runner is not None and runner.running
+
+    def execute(self, context):
+        if not stop_install():
+            self.report({"INFO"}, "No install is running")
             return {"CANCELLED"}
-        add_dependency_paths()
-        _STATUS["time"] = -1e9  # show the new state at the next redraw
-        self.report({"INFO"}, f"PyTorch installed into {target}")
+        self.report({"WARNING"}, f"Installing PyTorch cancelled: {install_runner().message}")
         return {"FINISHED"}
 
 
-classes = (CA2T_AddonPreferences, WM_OT_ca2t_install_torch)
+def draw_install(layout) -> None:
+    """The install row: the button, or while it runs the progress and Cancel, then the outcome."""
+    runner = install_runner()
+    row = layout.row()
+    if runner is not None and runner.running:
+        text = f"{runner.status} ({runner.elapsed():.0f} s)"
+        if hasattr(layout, "progress"):
+            row.progress(factor=runner.fraction, type="BAR", text=text)
+        else:
+            row.label(text=f"{100 * runner.fraction:.0f}%: {text}", icon="TIME")
+        row.operator("wm.ca2t_install_cancel", icon="CANCEL")
+        return
+    row.operator("wm.ca2t_install_torch", icon="IMPORT")
+    if runner is not None:
+        icon = {"done": "CHECKMARK", "cancelled": "CANCEL"}.get(runner.state, "ERROR")
+        layout.label(text=f"Last install: {runner.state}, {runner.message}", icon=icon)
+
+
+classes = (CA2T_AddonPreferences, WM_OT_ca2t_install_torch, WM_OT_ca2t_install_cancel)
