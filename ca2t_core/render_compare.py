@@ -30,6 +30,7 @@ from .motion import PRISMATIC, MotionParams, apply_motion
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
 SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)
+MASK_CONFIDENCE = 0.8       # a target mask is used only when some pixel of it reaches this value
 PART_WEIGHT = 1.0           # the moving-part IoU's weight next to the silhouette's
 FOV_BOUNDS = (12.0, 75.0)
 MARGIN_BOUNDS = (0.8, 1.8)
@@ -147,9 +148,15 @@ class Targets:
 
     @classmethod
     def from_inputs(cls, image=None, object_mask=None, part_mask=None, size: int = RENDER_SIZE) -> "Targets":
+        """A mask that is nowhere sure (its largest value under :data:`MASK_CONFIDENCE`: a
+        model's head that has not learnt to say "here") is left out: the object's is replaced
+        by the photo's foreground estimate, the part's dropped."""
         part = downsample(part_mask, size) if part_mask is not None else None
-        if object_mask is not None:
-            return cls(downsample(object_mask, size), part, False)
+        if part is not None and not part.max() >= MASK_CONFIDENCE:
+            part = None
+        obj = downsample(object_mask, size) if object_mask is not None else None
+        if obj is not None and (obj.max() >= MASK_CONFIDENCE or image is None):
+            return cls(obj, part, False)
         if image is None:
             raise ValueError("render-and-compare needs an object mask or the photo")
         return cls(foreground_estimate(image, size), part, True)

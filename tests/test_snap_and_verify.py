@@ -264,3 +264,18 @@ def test_a_network_joint_with_no_candidate_of_its_type_near_stays_in_the_running
     raw = [h for h in hyps if h.source == "network"]
     assert raw and raw[0].motion.type == PRISMATIC and np.allclose(raw[0].motion.axis, pred.axis)
     assert hyps[0].motion.type == PRISMATIC  # a photo that says nothing leaves the network's type
+
+
+def test_a_mask_that_is_nowhere_sure_gives_way_to_the_photo(cabinet):
+    from ca2t_core.render_compare import MASK_CONFIDENCE, Targets
+    points, labels = cabinet
+    pose = CameraPose(30.0, 15.0, 0.0, 40.0, fit_distance(points, 40.0, 1.1))
+    sil, part = render_masks(points, labels == 2, pose, 128, radius=2)
+    photo = np.where(sil[..., None], np.uint8(40), np.uint8(200)).repeat(3, axis=2)
+    sure = Targets.from_inputs(photo, sil.astype(np.float32), part.astype(np.float32))
+    assert not sure.estimated and sure.part is not None
+    # A head that has not learnt to say "here": a faint blur over the object, a fainter one over
+    # the part. The object's target becomes the photo's foreground, the part's is dropped.
+    unsure = Targets.from_inputs(photo, 0.7 * sil, 0.3 * part)
+    assert unsure.estimated and unsure.part is None
+    assert soft_iou(sil[::2, ::2], unsure.object) > 0.8 and 0.7 < MASK_CONFIDENCE
