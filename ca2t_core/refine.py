@@ -32,6 +32,9 @@ from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_mo
 MODES = ("raw", "snap", "full")
 ALTERNATIVE_PARTS = 2         # single parts tried besides the network's moving set
 JOINTS_PER_PART = 3           # nearest candidate lines per part set (both directions each)
+# Lines this far (degrees) from the network's axis are hypotheses of render-and-compare; snapping
+# alone (mode "snap") keeps the snap tolerance.
+SEARCH_TOLERANCE_DEG = SNAP_TOLERANCE_DEG
 FINALISTS = 3                 # hypotheses that get the full camera + magnitude search ...
 FINALIST_MARGIN = 0.1         # ... of those screened at most this far below the best
 PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreement (snap cost, part)
@@ -136,7 +139,7 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
                 hyps.append(Hypothesis(parts.copy(), snap.motion, pose, -snap.cost, prior=snap.cost,
                                        source=f"snap:{snap.candidate.kind}"))
             continue
-        ranked = ranked_candidates(cands, motion, type_probability, signed=False,
+        ranked = ranked_candidates(cands, motion, type_probability, SEARCH_TOLERANCE_DEG, signed=False,
                                    origin_weight=1.0 if k == 0 else 0.3)
         for cost, c in _nearest_lines(ranked, JOINTS_PER_PART):
             hyps.append(Hypothesis(parts.copy(), snapped_motion(c, motion), pose, 0.0,

@@ -112,18 +112,25 @@ def run(args) -> int:
     if args.max_samples is not None and args.max_samples < 1:
         raise InputError(f"--max-samples must be at least 1, not {args.max_samples}")
     mode = "raw" if args.no_refine else (args.refine_mode or predictor.refine_mode)
+    import time
+    start = time.perf_counter()
     table, qualitative = evaluate(data, predictor, seed=args.seed, progress=not args.no_progress,
                                   keep=8 if args.grid else 0, grey=args.image_ablation == "grey",
                                   refine=mode, batch_size=args.batch_size, camera_noise=args.camera_noise)
+    seconds = time.perf_counter() - start
     table["settings"] = {"refine": mode, "image_ablation": args.image_ablation, "split": args.split,
                          "checkpoint": str(predictor.path), "camera_noise_deg": args.camera_noise,
-                         "missing_samples": len(missing)}
+                         "missing_samples": len(missing), "seconds": round(seconds, 2),
+                         "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
+                         "threads": torch.get_num_threads()}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
     print(format_table(table, args.split))
     if args.grid:
         draw_grid(qualitative, args.grid)
         print(f"qualitative grid: {args.grid}")
+    print(f"{len(data)} samples in {seconds:.1f} s ({len(data) / max(seconds, 1e-9):.1f} samples/s, "
+          f"{torch.get_num_threads()} threads, refinement {mode})")
     print(f"metrics: {args.json}")
     return 0
 
