@@ -57,6 +57,9 @@ class Config:
     pixel_feature: int = 128            # per-point aligned feature, max-pooled per object and part
     lambda_mask: float = 0.0            # weight of the auxiliary 2D mask losses (0 = off)
     mask_resolution: int = 32           # side of the cached ground-truth masks
+    # Weight of the moving-part mask's positive pixels (a part is a small share of the image: with
+    # 1 the head hedges below 0.5 everywhere).
+    mask_part_pos_weight: float = 1.0
     # Training cameras of the pixel-aligned features: the true pose plus Gaussian noise of this
     # many degrees (azimuth, elevation; half of it in-plane), and for ``camera_guess_share`` of
     # the samples the inference camera's fov (the middle of the range) and framing distance.

@@ -48,7 +48,8 @@ def ca2t_loss(out: dict, batch: dict, config):
     l_seg = F.cross_entropy(seg.reshape(-1, 2), batch["seg"].reshape(-1))
     l_part = part_choice_loss(seg, batch["query_labels"], batch["seg"]) if config.lambda_part_seg > 0 \
         else seg.new_zeros(())
-    l_mask = mask_loss(out["masks"], batch["masks"]) if "masks" in out and "masks" in batch \
+    l_mask = mask_loss(out["masks"], batch["masks"], float(getattr(config, "mask_part_pos_weight", 1.0))) \
+        if "masks" in out and "masks" in batch \
         and float(getattr(config, "lambda_mask", 0.0)) > 0 else seg.new_zeros(())
     total = (config.lambda_part_seg * l_part + config.lambda_pose * l_pose + config.lambda_type * l_type
              + config.lambda_motion * l_motion + config.lambda_seg * l_seg
@@ -83,14 +84,16 @@ def part_choice_loss(seg_logits, labels, seg_target):
     return -(target * torch.log_softmax(mean[has], dim=1)).sum(1).mean()
 
 
-def mask_loss(logits, labels):
+def mask_loss(logits, labels, part_pos_weight: float = 1.0):
     """Binary cross-entropy of the object and moving-part mask logits (B, 2, h, w) against label
     masks (B, r, r) (0 background, 1 static, 2 moving, 255 unknown), the labels area-averaged to
-    (h, w) soft targets; samples without a mask do not count."""
+    (h, w) soft targets; samples without a mask do not count. ``part_pos_weight`` weighs the
+    moving part's positive pixels."""
     known = (labels != 255).flatten(1).all(1)
     if not known.any():
         return logits.new_zeros(())
     lab = labels[known].long()
     target = torch.stack([(lab > 0).float(), (lab == 2).float()], 1)
     target = F.adaptive_avg_pool2d(target, logits.shape[-2:])
-    return F.binary_cross_entropy_with_logits(logits[known], target)
+    pos = torch.tensor([1.0, float(part_pos_weight)], device=logits.device).view(1, 2, 1, 1)
+    return F.binary_cross_entropy_with_logits(logits[known], target, pos_weight=pos)
