@@ -118,19 +118,45 @@ def nearest_distances(a, b, chunk: int = 1024) -> np.ndarray:
     return out
 
 
+def nearest_both_ways(a, b, chunk: int = 1024):
+    """``(a -> b, b -> a)``: the nearest-neighbour distances (N,) and (M,) of both point sets
+    from one distance matrix per chunk (what Chamfer and F1 both need)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
+    if len(a) == 0 or len(b) == 0:
+        raise ValueError("nearest_both_ways needs two non-empty point sets")
+    bb = np.einsum("ij,ij->i", b, b)
+    ab = np.empty(len(a))
+    ba = np.full(len(b), np.inf)
+    for s in range(0, len(a), chunk):
+        x = a[s:s + chunk]
+        d2 = np.einsum("ij,ij->i", x, x)[:, None] + bb[None] - 2.0 * (x @ b.T)
+        ab[s:s + chunk] = d2.min(1)
+        np.minimum(ba, d2.min(0), out=ba)
+    return np.sqrt(np.maximum(ab, 0.0)), np.sqrt(np.maximum(ba, 0.0))
+
+
+def _chamfer(ab, ba) -> float:
+    return float(ab.mean() + ba.mean())
+
+
+def _f1(pred_to_gt, gt_to_pred, threshold: float) -> float:
+    precision = float(np.mean(pred_to_gt < threshold))
+    recall = float(np.mean(gt_to_pred < threshold))
+    if precision + recall == 0:
+        return 0.0
+    return 2.0 * precision * recall / (precision + recall)
+
+
 def chamfer_distance(a, b) -> float:
     """Mean nearest-neighbour distance a->b plus b->a; (N, 3), (M, 3); normalized units."""
-    return float(nearest_distances(a, b).mean() + nearest_distances(b, a).mean())
+    return _chamfer(*nearest_both_ways(a, b))
 
 
 def f1_score(pred, gt, threshold: float = F1_THRESHOLD) -> float:
     """F1 of point sets at ``threshold`` (normalized units): precision = share of ``pred`` points
     closer than ``threshold`` to ``gt``, recall the converse. A fraction in [0, 1]."""
-    precision = float(np.mean(nearest_distances(pred, gt) < threshold))
-    recall = float(np.mean(nearest_distances(gt, pred) < threshold))
-    if precision + recall == 0:
-        return 0.0
-    return 2.0 * precision * recall / (precision + recall)
+    return _f1(*nearest_both_ways(pred, gt), threshold)
 
 
 def articulate(points, moving, motion: MotionParams) -> np.ndarray:
@@ -169,10 +195,10 @@ def score_sample(rotation_error_deg: float, pred: MotionParams, gt: MotionParams
     """
     pred_pts = articulate(points, pred_moving, pred)
     gt_pts = articulate(points, gt_moving, gt)
+    ab, ba = nearest_both_ways(pred_pts, gt_pts)  # one distance matrix for Chamfer and F1
     return SampleResult(float(rotation_error_deg), pred, gt,
                         seg_acc=seg_accuracy(np.asarray(pred_moving, bool), np.asarray(gt_moving, bool)),
-                        chamfer=chamfer_distance(pred_pts, gt_pts),
-                        f1=f1_score(pred_pts, gt_pts, threshold))
+                        chamfer=_chamfer(ab, ba), f1=_f1(ab, ba, threshold))
 
 
 def _mean(values) -> Optional[float]:
