@@ -15,9 +15,7 @@ hollow cabinet would otherwise jam against the cabinet's hull.
 """
 from __future__ import annotations
 
-import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -40,20 +38,12 @@ def write_mjcf(obj: ArticulatedObject, folder, overwrite: bool = False,
     Refuses a non-empty ``folder`` unless ``overwrite``; the folder appears whole or not at all.
     A link with several joints (a screw lid) gets them all in its body, outermost first, at the
     innermost joint's axis point. Returns the path of ``model.xml``."""
-    from .partnet import _check_object, _replace
+    from .partnet import _check_object, _check_output_folder, _replace, _staging_folder
     _check_object(obj)
     folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise ObjectFolderError(folder, "exists and is not a folder; choose another output path")
-    if folder.is_dir() and any(folder.iterdir()) and not overwrite:
-        raise ObjectFolderError(folder, "exists and is not empty; choose another folder or pass "
-                                        "overwrite=True")
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    _check_output_folder(folder, overwrite)
+    tmp = _staging_folder(folder)
     try:
-        umask = os.umask(0o022)
-        os.umask(umask)
-        tmp.chmod(0o777 & ~umask)
         (tmp / MESH_DIR).mkdir()
         with open(tmp / MJCF_NAME, "w", encoding="utf-8", newline="\n") as f:
             f.write(_mjcf(obj, tmp, density))

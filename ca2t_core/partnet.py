@@ -579,11 +579,7 @@ def write_object(obj: ArticulatedObject, folder, overwrite: bool = False, source
     done. The same object gives byte-identical files. Returns the link name map."""
     _check_object(obj)
     folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise ObjectFolderError(folder, "exists and is not a folder; choose another output path")
-    if folder.is_dir() and any(folder.iterdir()) and not overwrite:
-        raise ObjectFolderError(folder, "exists and is not empty; choose another folder or pass "
-                                        "overwrite=True")
+    _check_output_folder(folder, overwrite)
     rename = link_name_map(obj)
     index = {rename[l.name]: int(_LINK_NAME.match(rename[l.name]).group(1)) for l in obj.links}
     by_new = {rename[l.name]: l for l in obj.links}
@@ -604,12 +600,8 @@ def write_object(obj: ArticulatedObject, folder, overwrite: bool = False, source
         frame[n] = p(js[-1].origin) if js else (
             np.zeros(3) if by_new[n].parent is None else frame[rename[by_new[n].parent]])
 
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    tmp = _staging_folder(folder)
     try:
-        umask = os.umask(0o022)
-        os.umask(umask)
-        tmp.chmod(0o777 & ~umask)      # mkdtemp's 0700 would otherwise become the folder's mode
         (tmp / MESH_DIR).mkdir()
         urdf_links = [("base", [])]
         urdf_joints = []
@@ -715,6 +707,26 @@ def _copy_texture(texture, source, tmp: Path, done: dict, name: str):
 def _write(path: Path, text: str) -> None:
     with open(path, "w", encoding="utf-8", newline="\n") as f:
         f.write(text)
+
+
+def _check_output_folder(folder: Path, overwrite: bool) -> None:
+    """Refuse an output ``folder`` that is a file, or holds files unless ``overwrite``."""
+    if folder.exists() and not folder.is_dir():
+        raise ObjectFolderError(folder, "exists and is not a folder; choose another output path")
+    if folder.is_dir() and any(folder.iterdir()) and not overwrite:
+        raise ObjectFolderError(folder, "exists and is not empty; choose another folder or pass "
+                                        "overwrite=True")
+
+
+def _staging_folder(folder: Path) -> Path:
+    """A new hidden sibling of ``folder`` to write into before :func:`_replace`, with the mode a
+    plain ``mkdir`` would give (mkdtemp's 0700 would otherwise become the folder's mode)."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    umask = os.umask(0o022)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)
+    return tmp
 
 
 def _replace(tmp: Path, folder: Path) -> None:

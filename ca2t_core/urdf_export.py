@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -53,7 +52,7 @@ def write_urdf(obj: ArticulatedObject, folder, frame: str = "blender", overwrite
     ``folder`` unless ``overwrite``; the folder appears whole or not at all. ``source``: where
     relative texture paths are resolved (the folder ``obj`` was loaded from). Returns the URDF path.
     """
-    from .partnet import _check_object, write_object
+    from .partnet import _check_object, _check_output_folder, _staging_folder, write_object
     if frame not in FRAMES:
         raise ValueError(f"URDF frame must be one of {FRAMES}, not {frame!r}")
     _check_object(obj)
@@ -62,17 +61,9 @@ def write_urdf(obj: ArticulatedObject, folder, frame: str = "blender", overwrite
         write_object(obj, folder, overwrite=overwrite, source=source)
         _add_simulation_tags(folder / "mobility.urdf", obj, density)
         return folder / "mobility.urdf"
-    if folder.exists() and not folder.is_dir():
-        raise ObjectFolderError(folder, "exists and is not a folder; choose another output path")
-    if folder.is_dir() and any(folder.iterdir()) and not overwrite:
-        raise ObjectFolderError(folder, "exists and is not empty; choose another folder or pass "
-                                        "overwrite=True")
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    _check_output_folder(folder, overwrite)
+    tmp = _staging_folder(folder)
     try:
-        umask = os.umask(0o022)
-        os.umask(umask)
-        tmp.chmod(0o777 & ~umask)
         (tmp / MESH_DIR).mkdir()
         text = _blender_urdf(obj, tmp, density, source)
         with open(tmp / URDF_NAME, "w", encoding="utf-8", newline="\n") as f:
