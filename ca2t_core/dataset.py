@@ -113,8 +113,12 @@ def motion_type_index(name: str) -> int:
     return MOTION_TYPES.index(name)
 
 
-class ImageCache:
-    """uint8 (N, res, res, 3) images of every sample of a dataset, memory-mapped."""
+class _SampleCache:
+    """One array row per sample of a dataset, in sorted id order, memory-mapped from
+    ``DIR/cache/<kind>_<res>.npy`` with ``<kind>_<res>.ids.json`` listing the ids; a changed
+    sample list rebuilds it (atomically: tmp files + rename). Subclasses fill :meth:`build`."""
+
+    kind = ""
 
     def __init__(self, root, resolution: int, cache_dir=None, progress: bool = True):
         self.root = Path(root)
@@ -122,11 +126,17 @@ class ImageCache:
         self.dir = Path(cache_dir) if cache_dir else self.root / "cache"
         self.ids = list_sample_ids(root)
         self.row = {sid: i for i, sid in enumerate(self.ids)}
-        self.path = self.dir / f"images_{self.resolution}.npy"
-        self.ids_path = self.dir / f"images_{self.resolution}.ids.json"
+        self.path = self.dir / f"{self.kind}_{self.resolution}.npy"
+        self.ids_path = self.dir / f"{self.kind}_{self.resolution}.ids.json"
         if not self._valid():
-            self.build(progress)
-        self.images = np.load(self.path, mmap_mode="r")
+            self.dir.mkdir(parents=True, exist_ok=True)
+            tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}.npy")
+            self.build(tmp, progress)
+            os.replace(tmp, self.path)
+            tmp_ids = self.ids_path.with_name(self.ids_path.name + f".tmp{os.getpid()}")
+            tmp_ids.write_text(json.dumps(self.ids))
+            os.replace(tmp_ids, self.ids_path)
+        self.array = np.load(self.path, mmap_mode="r")
 
     def _valid(self) -> bool:
         if not (self.path.is_file() and self.ids_path.is_file()):
@@ -136,11 +146,21 @@ class ImageCache:
         except ValueError:
             return False
 
-    def build(self, progress: bool = True) -> None:
-        """Decode and resize every sample image into the cache (atomic: tmp file + rename)."""
+    def build(self, tmp: Path, progress: bool = True) -> None:
+        raise NotImplementedError
+
+    def __getitem__(self, sid: str) -> np.ndarray:
+        return self.array[self.row[sid]]
+
+
+class ImageCache(_SampleCache):
+    """uint8 (N, res, res, 3) images of every sample of a dataset, memory-mapped."""
+
+    kind = "images"
+
+    def build(self, tmp: Path, progress: bool = True) -> None:
+        """Decode and resize every sample image into ``tmp``."""
         from tqdm import tqdm
-        self.dir.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}.npy")
         out = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8,
                                         shape=(len(self.ids), self.resolution, self.resolution, 3))
         for i, sid in enumerate(tqdm(self.ids, desc=f"image cache {self.resolution}px",
@@ -148,42 +168,18 @@ class ImageCache:
             out[i] = load_image(self.root / "samples" / f"{sid}.png", self.resolution)
         out.flush()
         del out
-        os.replace(tmp, self.path)
-        tmp_ids = self.ids_path.with_name(self.ids_path.name + f".tmp{os.getpid()}")
-        tmp_ids.write_text(json.dumps(self.ids))
-        os.replace(tmp_ids, self.ids_path)
-
-    def __getitem__(self, sid: str) -> np.ndarray:
-        return self.images[self.row[sid]]
 
 
-class MaskCache:
+class MaskCache(_SampleCache):
     """uint8 (N, res, res) label masks (0 background, 1 static, 2 moving; 255 = no mask file)
     of every sample, nearest-neighbour resized from ``samples/<id>_mask.png``, memory-mapped
     (``DIR/cache/masks_<res>.npy``, rebuilt when the sample list changes)."""
 
-    def __init__(self, root, resolution: int, cache_dir=None, progress: bool = True):
-        self.root = Path(root)
-        self.resolution = int(resolution)
-        self.dir = Path(cache_dir) if cache_dir else self.root / "cache"
-        self.ids = list_sample_ids(root)
-        self.row = {sid: i for i, sid in enumerate(self.ids)}
-        self.path = self.dir / f"masks_{self.resolution}.npy"
-        self.ids_path = self.dir / f"masks_{self.resolution}.ids.json"
-        valid = False
-        if self.path.is_file() and self.ids_path.is_file():
-            try:
-                valid = json.loads(self.ids_path.read_text()) == self.ids
-            except ValueError:
-                valid = False
-        if not valid:
-            self.build(progress)
-        self.masks = np.load(self.path, mmap_mode="r")
+    kind = "masks"
 
-    def build(self, progress: bool = True) -> None:
+    def build(self, tmp: Path, progress: bool = True) -> None:
         from PIL import Image
         from tqdm import tqdm
-        self.dir.mkdir(parents=True, exist_ok=True)
         r = self.resolution
         out = np.full((len(self.ids), r, r), 255, np.uint8)
         for i, sid in enumerate(tqdm(self.ids, desc=f"mask cache {r}px", disable=not progress, unit="img")):
@@ -191,15 +187,7 @@ class MaskCache:
             if path.is_file():
                 with Image.open(path) as im:
                     out[i] = np.asarray(im.convert("L").resize((r, r), Image.NEAREST))
-        tmp = self.path.with_name(self.path.name + f".tmp{os.getpid()}.npy")
         np.save(tmp, out)
-        os.replace(tmp, self.path)
-        tmp_ids = self.ids_path.with_name(self.ids_path.name + f".tmp{os.getpid()}")
-        tmp_ids.write_text(json.dumps(self.ids))
-        os.replace(tmp_ids, self.ids_path)
-
-    def __getitem__(self, sid: str) -> np.ndarray:
-        return self.masks[self.row[sid]]
 
 
 def training_camera(rng: np.random.Generator, pose: dict, radius: float, config) -> np.ndarray:
