@@ -60,6 +60,10 @@ class Config:
     # Weight of the moving-part mask's positive pixels (a part is a small share of the image: with
     # 1 the head hedges below 0.5 everywhere).
     mask_part_pos_weight: float = 1.0
+    # A stride-4 decoder on the mask heads (masks at a quarter of the input size, not an eighth:
+    # render-and-compare scores hypotheses against them; with true masks it picks the moving
+    # part in 95% of images, with the stride-8 heads' in 78%).
+    mask_decoder: bool = False
     # Training cameras of the pixel-aligned features: the true pose plus Gaussian noise of this
     # many degrees (azimuth, elevation; half of it in-plane), and for ``camera_guess_share`` of
     # the samples the inference camera's fov (the middle of the range) and framing distance.
@@ -131,6 +135,12 @@ PRESETS = {
                            pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
                            seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
                            final_epochs=5, pixel_aligned=True, lambda_mask=1.0, preset="cpu_pix_mask"),
+    # "cpu_pix_mask" with the stride-4 mask decoder and the stronger mask loss of its last stage.
+    "cpu_pix_mask4": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
+                            pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
+                            seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
+                            final_epochs=5, pixel_aligned=True, lambda_mask=2.0, mask_part_pos_weight=4.0,
+                            mask_decoder=True, preset="cpu_pix_mask4"),
     # The same model as "cpu" but the paper's plain-xyz segmentation input (for comparison).
     "cpu_xyz": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
                       pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,

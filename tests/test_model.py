@@ -228,6 +228,41 @@ def test_pixel_aligned_network_warm_started_from_a_plain_one_starts_as_it():
     assert p["masks"].shape[1] == 2
 
 
+def test_mask_decoder_starts_as_the_stride_8_heads_and_doubles_the_mask_size():
+    """Weights without the stride-4 decoder load into a network with it and give the same
+    masks (bilinearly upsampled) and the same heads; the masks come out at a quarter of the
+    input size, and the decoder's correction does change them once its last layer is not zero."""
+    from ca2t_core.model.train import warm_start
+    import torch.nn.functional as F
+    cfg = preset("tiny")
+    cfg.pixel_aligned = True
+    torch.manual_seed(0)
+    coarse = CA2TNet(cfg).eval()
+    cfg4 = preset("tiny")
+    cfg4.pixel_aligned, cfg4.mask_decoder = True, True
+    fine = CA2TNet(cfg4).eval()
+    import os
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "coarse.pt")
+        torch.save({"model": coarse.state_dict()}, path)
+        fresh = warm_start(fine, path)
+    assert fresh and all(k.startswith("pixel.mask_decoder.") for k in fresh)
+    b = batch_for(cfg)
+    with torch.no_grad():
+        a, f = run(coarse, b), run(fine, b)
+    for k in ("type", "axis", "origin", "magnitude", "seg"):
+        assert torch.allclose(a[k], f[k], atol=1e-5), k
+    r = cfg.resolution
+    assert a["masks"].shape[-1] == r // 8 and f["masks"].shape[-1] == r // 4
+    up = F.interpolate(a["masks"], size=f["masks"].shape[-2:], mode="bilinear", align_corners=False)
+    assert torch.allclose(up, f["masks"], atol=1e-5)
+    with torch.no_grad():
+        fine.pixel.mask_decoder[-1].weight.normal_()
+        g = run(fine, b)
+    assert not torch.allclose(g["masks"], f["masks"], atol=1e-3)
+
+
 def test_pixel_aligned_segmentation_reads_the_image_where_the_part_is():
     """With trained weights replaced by a probe, the query points' pixel features change when
     only the pixels under their projection change, and not when pixels elsewhere change."""

@@ -78,15 +78,16 @@ class ResNet18(nn.Module):
                 nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
 
     def forward(self, images, maps: bool = False):
-        """h (B, out_features); with ``maps`` also the stage-2 and stage-3 feature maps
-        (strides 8 and 16: the pixel-aligned features read them)."""
+        """h (B, out_features); with ``maps`` also the stage-1, stage-2 and stage-3 feature maps
+        (strides 4, 8 and 16: the pixel-aligned features read the last two, the mask decoder the
+        first)."""
         x = self.stem((images - 0.5) / 0.25)  # [0, 1] -> roughly zero mean, unit spread
         feats = []
         for stage in self.stages:
             x = stage(x)
             feats.append(x)
         h = self.fc(torch.flatten(F.adaptive_avg_pool2d(x, 1), 1))
-        return (h, feats[1], feats[2]) if maps else h
+        return (h, feats[0], feats[1], feats[2]) if maps else h
 
 
 # ---- shape encoder: PointNet without transforms ---------------------------------------------
@@ -279,6 +280,9 @@ def sample_map(feature_map, grid):
     return out[..., 0].transpose(1, 2)
 
 
+MASK_DECODER_WIDTH = 32   # hidden channels of the stride-4 mask decoder
+
+
 class PixelAligned(nn.Module):
     """Reads the photo where each rest-state point projects (not in the paper).
 
@@ -288,10 +292,11 @@ class PixelAligned(nn.Module):
     PointNet feature and its relative depth goes through a shared MLP. Max pooling gives one
     vector for the object (``a``) and one per part (what the photo shows where the part is at
     rest: the open door's empty opening, the slid drawer's front). ``mask_head`` predicts the
-    object and moving-part masks on the map (auxiliary losses; used by render-and-compare).
+    object and moving-part masks on the map (auxiliary losses; used by render-and-compare); with
+    ``c1`` (the stride-4 stage's width) a decoder adds stride-4 detail to them (:meth:`masks`).
     """
 
-    def __init__(self, c2: int, c3: int, point_dim: int, channels: int, out_features: int):
+    def __init__(self, c2: int, c3: int, point_dim: int, channels: int, out_features: int, c1: int = 0):
         super().__init__()
         self.reduce = nn.Sequential(nn.Conv2d(c2 + c3, channels, 1, bias=False), nn.BatchNorm2d(channels),
                                     nn.ReLU(inplace=True))
@@ -301,6 +306,26 @@ class PixelAligned(nn.Module):
                                  nn.BatchNorm1d(out_features), nn.ReLU(inplace=True))
         self.mask_head = nn.Conv2d(channels, 2, 1)
         self.channels = channels
+        self.mask_decoder = None
+        if c1:
+            # The stride-8 masks upsampled plus a correction read from the stride-4 map: the last
+            # layer starts at zero, so weights without the decoder start as they were.
+            self.mask_decoder = nn.Sequential(nn.Conv2d(channels + c1, MASK_DECODER_WIDTH, 3, padding=1, bias=False),
+                                              nn.BatchNorm2d(MASK_DECODER_WIDTH), nn.ReLU(inplace=True),
+                                              nn.Conv2d(MASK_DECODER_WIDTH, 2, 1))
+            nn.init.zeros_(self.mask_decoder[-1].weight)
+            nn.init.zeros_(self.mask_decoder[-1].bias)
+
+    def masks(self, fmap, f1=None):
+        """(B, 2, h, w) object / moving-part mask logits: on the stride-8 map, or with the decoder
+        at the stride-4 map's size."""
+        coarse = self.mask_head(fmap)
+        if self.mask_decoder is None or f1 is None:
+            return coarse
+        size = f1.shape[-2:]
+        up = F.interpolate(fmap, size=size, mode="bilinear", align_corners=False)
+        return (F.interpolate(coarse, size=size, mode="bilinear", align_corners=False)
+                + self.mask_decoder(torch.cat([up, f1], 1)))
 
     def feature_map(self, f2, f3):
         f3 = F.interpolate(f3, size=f2.shape[-2:], mode="bilinear", align_corners=False)
@@ -353,7 +378,8 @@ class CA2TNet(nn.Module):
         if getattr(config, "pixel_aligned", False):
             w = int(config.resnet_width)
             c, a = int(config.pixel_channels), int(config.pixel_feature)
-            self.pixel = PixelAligned(2 * w, 4 * w, self.shape_encoder.point_features, c, a)
+            self.pixel = PixelAligned(2 * w, 4 * w, self.shape_encoder.point_features, c, a,
+                                      c1=w if getattr(config, "mask_decoder", False) else 0)
             # New inputs enter through zero-initialised layers: a network warm-started from
             # weights without them starts as exactly that network.
             self.fuse = nn.Linear(a, z_dim)
@@ -393,7 +419,7 @@ class CA2TNet(nn.Module):
         if self.pixel is None:
             h = self.image_encoder(images)
         else:
-            h, f2, f3 = self.image_encoder(images, maps=True)
+            h, f1, f2, f3 = self.image_encoder(images, maps=True)
         s, point_features = self.shape_encoder(shape_points)
         z = self.joint(torch.cat([h, s[image_object]], dim=1))
         parts = None
@@ -405,7 +431,7 @@ class CA2TNet(nn.Module):
             cameras = self.predicted_cameras(z, shape_points[image_object])
         fmap = self.pixel.feature_map(f2, f3)
         aligned = self.pixel(fmap, cameras, shape_points[image_object], point_features[image_object])
-        enc = Encoding(z + self.fuse(aligned.max(dim=1).values), z, fmap, cameras, self.pixel.mask_head(fmap))
+        enc = Encoding(z + self.fuse(aligned.max(dim=1).values), z, fmap, cameras, self.pixel.masks(fmap, f1))
         part_pixel = part_pooled_features(aligned, shape_labels[image_object], n_parts)[..., :-1]
         parts = (parts, part_pixel)
         return enc, parts
