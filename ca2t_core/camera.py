@@ -19,6 +19,7 @@ corner of the top-left pixel (so that pixel's centre is (0.5, 0.5)).
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -95,7 +96,7 @@ class CameraPose:
 
     def rotation(self) -> np.ndarray:
         """(3, 3) camera-to-world rotation (the pose the Pose Acc30 metric compares)."""
-        return look_rotation(self.azimuth, self.elevation, self.inplane)
+        return _cached_rotation(float(self.azimuth), float(self.elevation), float(self.inplane)).copy()
 
     def camera_to_world(self) -> np.ndarray:
         """(4, 4) camera-to-world transform (Blender's ``camera.matrix_world``)."""
@@ -186,6 +187,13 @@ class CameraPose:
         uv = np.stack([u, w], axis=1)
         uv[depth <= 0] = np.nan
         return uv, depth
+
+
+@functools.lru_cache(maxsize=4096)
+def _cached_rotation(azimuth: float, elevation: float, inplane: float) -> np.ndarray:
+    """:func:`look_rotation` of one camera, remembered: render-and-compare projects thousands of
+    times at a few hundred cameras, and building the rotation cost more than the projection."""
+    return look_rotation(azimuth, elevation, inplane)
 
 
 def _wrap180(deg: float) -> float:
