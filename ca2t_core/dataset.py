@@ -89,6 +89,25 @@ def load_split(root, split: str, part: str) -> list:
     return split_samples(root, split, part)[0]
 
 
+def present_samples(root, split: str, part: str, command: str) -> tuple:
+    """``(ids, missing)`` of :func:`split_samples` for a command that works on what is there:
+    the ids ``splits.json`` lists without a PNG and JSON in ``samples/`` are named in one
+    warning line on stderr (prefixed with ``command``), and none present is an error."""
+    import sys
+    ids, missing = split_samples(root, split, part)
+    if missing:
+        listed = len(ids) + len(missing)
+        first = ", ".join(missing[:5]) + (", ..." if len(missing) > 5 else "")
+        where = f"{Path(root) / 'samples'} (no PNG or no JSON): {first}"
+        if not ids:
+            raise InputError(f"none of the {listed} {split} {part} samples listed in splits.json is in "
+                             f"{where}; render the dataset again with `ca2t render` (it renders what "
+                             "is missing) or pick another --split")
+        print(f"{command}: warning: {len(missing)} of the {listed} {split} {part} samples listed in "
+              f"splits.json are missing from {where}; using the {len(ids)} present", file=sys.stderr)
+    return ids, missing
+
+
 def split_samples(root, split: str, part: str) -> tuple:
     """``(present, missing)``: the ids ``splits.json`` lists for ``split`` / ``part`` whose PNG and
     JSON are both in ``root/samples``, and those it lists without them (in its order). ``all``

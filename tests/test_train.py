@@ -62,6 +62,27 @@ def test_train_writes_checkpoint_log_and_curve(data_dir, tmp_path):
     assert w["config"] == ck["config"] and w["baselines"] == ck["baselines"]
 
 
+def test_samples_missing_from_disk_are_named_not_dropped_silently(data_dir, tmp_path, capsys):
+    """A split listing samples that samples/ lacks trains on the rest with one warning line per
+    part that names them; with every training sample gone it refuses."""
+    import shutil
+    data = tmp_path / "data"
+    shutil.copytree(data_dir, data, ignore=shutil.ignore_patterns("cache"))
+    train_ids = json.loads((data / "splits.json").read_text())["o_split"]["train"]
+    gone = train_ids[2]
+    (data / "samples" / f"{gone}.png").unlink()
+    capsys.readouterr()
+    assert train(data, tmp_path / "run" / "ca2t.pt", "--max-steps", "1") == 0
+    warning = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+    assert len(warning) == 1
+    assert warning[0].startswith("ca2t train: warning: 1 of the") and gone in warning[0] and "train" in warning[0]
+    for sid in train_ids:
+        (data / "samples" / f"{sid}.json").unlink(missing_ok=True)
+    assert train(data, tmp_path / "run2" / "ca2t.pt", "--max-steps", "1") == 1
+    err = capsys.readouterr().err
+    assert "error: none of the" in err and "train samples" in err and "Traceback" not in err
+
+
 def test_resume_continues_exactly(data_dir, tmp_path):
     straight = tmp_path / "a" / "ca2t.pt"
     assert train(data_dir, straight, "--epochs", "4", "--max-steps", "10") == 0

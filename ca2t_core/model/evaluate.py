@@ -74,32 +74,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="torch CPU threads (default: the cores, at most 4)")
 
 
-def _split_ids(root, split: str) -> tuple:
-    """``(ids, missing)`` of the split's val samples; the ids ``splits.json`` lists without a
-    PNG and JSON in ``samples/`` are named in one warning line, and none present is an error."""
-    import sys
-    from ..dataset import split_samples
-    from ..errors import InputError
-    ids, missing = split_samples(root, split, "val")
-    if missing:
-        listed = len(ids) + len(missing)
-        first = ", ".join(missing[:5]) + (", ..." if len(missing) > 5 else "")
-        where = f"{Path(root) / 'samples'} (no PNG or no JSON): {first}"
-        if not ids:
-            raise InputError(f"none of the {listed} {split} val samples listed in splits.json is in "
-                             f"{where}; render the dataset again with `ca2t render` (it renders what "
-                             "is missing) or pick another --split")
-        print(f"ca2t evaluate: warning: {len(missing)} of the {listed} {split} val samples listed in "
-              f"splits.json are missing from {where}; evaluating the {len(ids)} present",
-              file=sys.stderr)
-    return ids, missing
-
-
 def run(args) -> int:
     import torch
     from ..dataset import RenderedDataset
     from .predictor import Predictor
-    ids, missing = _split_ids(args.data, args.split)
+    from ..dataset import present_samples
+    ids, missing = present_samples(args.data, args.split, "val", "ca2t evaluate")
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     predictor = Predictor(args.checkpoint, device=args.device)
     if args.max_samples and len(ids) > args.max_samples:

@@ -244,7 +244,7 @@ def train(args) -> int:
     from torch.utils.data import DataLoader, DistributedSampler
     from tqdm import tqdm
     from ..config import preset
-    from ..dataset import RenderedDataset, ViewGroups, collate_groups, load_split
+    from ..dataset import RenderedDataset, ViewGroups, collate_groups, present_samples
     from ..errors import InputError
     from .baselines import baseline_statistics
     from .losses import ca2t_loss
@@ -286,8 +286,9 @@ def train(args) -> int:
         raise InputError("batch_size must hold at least two view groups (batch norm); raise batch_size")
 
     # Data: rank 0 builds the image cache first, the others then read it.
-    train_ids = load_split(args.data, args.split, "train")
-    val_ids = load_split(args.data, args.split, "val")
+    # Samples the split lists but samples/ lacks are named in a warning, not dropped silently.
+    train_ids, _ = present_samples(args.data, args.split, "train", "ca2t train")
+    val_ids, _ = present_samples(args.data, args.split, "val", "ca2t train")
     progress = main_process and not args.no_progress
     if world > 1 and not main_process:
         dist.barrier()
