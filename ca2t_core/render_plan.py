@@ -26,7 +26,7 @@ import json
 import math
 import os
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -159,6 +159,8 @@ class PreparedObject:
     normalization: Normalization
     vertices: list
     candidates: list
+    # joint_pairs per seed: deterministic, and the swap-set renderer asks once per sample
+    pairs_by_seed: dict = field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def from_object(cls, obj, name: str = None, min_part_area: float = 0.0) -> "PreparedObject":
@@ -465,8 +467,11 @@ class SamplePlan:
 def joint_pairs(prepared: PreparedObject, seed: int) -> list:
     """Every (link, joint) a sample of the swap set may show: each candidate part with every
     joint its geometry allows (``joint_options.allowed_joints``), limits drawn once per object."""
-    rng = np.random.default_rng(derive_seed(seed, prepared.name, "joint_pairs"))
-    return [(link, j) for link, j0 in prepared.candidates for j in allowed_joints(prepared.obj, j0, rng)]
+    if seed not in prepared.pairs_by_seed:
+        rng = np.random.default_rng(derive_seed(seed, prepared.name, "joint_pairs"))
+        prepared.pairs_by_seed[seed] = [(link, j) for link, j0 in prepared.candidates
+                                        for j in allowed_joints(prepared.obj, j0, rng)]
+    return list(prepared.pairs_by_seed[seed])
 
 
 def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolution: int = None,
