@@ -346,9 +346,10 @@ class Encoding:
     ``z_pose`` (B, Z) for the pose branch (the same tensor without pixel alignment), and with
     pixel alignment the feature map, the cameras used and the mask logits (B, 2, h, w)."""
 
-    def __init__(self, z, z_pose=None, fmap=None, cameras=None, masks=None):
+    def __init__(self, z, z_pose=None, fmap=None, cameras=None, masks=None, pose=None):
         self.z, self.z_pose = z, (z if z_pose is None else z_pose)
         self.fmap, self.cameras, self.masks = fmap, cameras, masks
+        self.pose = pose   # the pose branch's (bins, offsets) where the cameras came from it
 
 
 # ---- the whole network -----------------------------------------------------------------------
@@ -427,34 +428,38 @@ class CA2TNet(nn.Module):
             parts = part_pooled_features(point_features, shape_labels, n_parts)[image_object]
         if self.pixel is None:
             return Encoding(z), parts
+        pose = None
         if cameras is None:
-            cameras = self.predicted_cameras(z, shape_points[image_object])
+            pose = self.pose(z)
+            cameras = self.predicted_cameras(pose, shape_points[image_object])
         fmap = self.pixel.feature_map(f2, f3)
         aligned = self.pixel(fmap, cameras, shape_points[image_object], point_features[image_object])
-        enc = Encoding(z + self.fuse(aligned.max(dim=1).values), z, fmap, cameras, self.pixel.masks(fmap, f1))
+        enc = Encoding(z + self.fuse(aligned.max(dim=1).values), z, fmap, cameras, self.pixel.masks(fmap, f1), pose)
         part_pixel = part_pooled_features(aligned, shape_labels[image_object], n_parts)[..., :-1]
         parts = (parts, part_pixel)
         return enc, parts
 
     @torch.no_grad()
-    def predicted_cameras(self, z, points):
-        """Cameras of the pose branch's angles, the middle of the training fov range and the
-        distance that frames ``points`` (B, N, 3) at that fov (``INFERENCE_MARGIN``)."""
-        bins, offsets = self.pose(z)
+    def predicted_cameras(self, pose, points):
+        """Cameras of the pose branch's angles (its ``(bins, offsets)`` output), the middle of the
+        training fov range and the distance that frames ``points`` (B, N, 3) at that fov
+        (``INFERENCE_MARGIN``)."""
+        bins, offsets = pose
+        device = bins[0].device
         b = np.stack([x.argmax(1).cpu().numpy() for x in bins], axis=1)
         o = np.stack([oo.gather(1, x.argmax(1, keepdim=True)).squeeze(1).cpu().numpy()
                       for oo, x in zip(offsets, bins)], axis=1)
-        angles = torch.from_numpy(decode_poses(b, o, self.config)).to(z.device)
+        angles = torch.from_numpy(decode_poses(b, o, self.config)).to(device)
         fov = float(np.mean(self.config.fov_range))
         radius = points.norm(dim=2).max(dim=1).values.double()
         distance = radius / math.sin(math.radians(fov) / 2.0) * INFERENCE_MARGIN
-        return camera_matrices(angles, torch.full_like(distance, fov), distance).to(z.device)
+        return camera_matrices(angles, torch.full_like(distance, fov), distance).to(device)
 
     def heads(self, enc) -> dict:
         """Pose and motion branches of an :class:`Encoding` (or a bare z; see :meth:`forward`)."""
         if not isinstance(enc, Encoding):
             enc = Encoding(enc)
-        bins, offsets = self.pose(enc.z_pose)
+        bins, offsets = enc.pose if enc.pose is not None else self.pose(enc.z_pose)
         motion_type, axis, origin, magnitude = self.motion(enc.z)
         return {"bins": bins, "offsets": offsets, "type": motion_type, "axis": axis,
                 "origin": origin, "magnitude": magnitude}
