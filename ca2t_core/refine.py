@@ -13,7 +13,8 @@ is the answer, the rest are runners-up. Everything is in the normalized frame.
 Where the photo does not decide, the network's answer stands: each hypothesis keeps the
 network's magnitude unless another raises the render score by :data:`MAGNITUDE_GAIN` (a
 silhouette barely says how far a door is open; a moving-part mask, the model's own or given, does,
-and then the render decides). About 400 renders of 64 px at 2048 points per image.
+and then the render decides). About 1,000 renders of 64 px at 2048 points per image (0.3-0.6 s
+on one core).
 """
 from __future__ import annotations
 
@@ -30,13 +31,15 @@ from .render_compare import (ArticulatedScene, Targets, View, default_magnitudes
 from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
 
 MODES = ("raw", "snap", "full")
-ALTERNATIVE_PARTS = 2         # single parts tried besides the network's moving set
-JOINTS_PER_PART = 3           # nearest candidate lines per part set (both directions each)
-# Lines this far (degrees) from the network's axis are hypotheses of render-and-compare; snapping
-# alone (mode "snap") keeps the snap tolerance.
-SEARCH_TOLERANCE_DEG = SNAP_TOLERANCE_DEG
-FINALISTS = 3                 # hypotheses that get the full camera + magnitude search ...
-FINALIST_MARGIN = 0.1         # ... of those screened at most this far below the best
+ALTERNATIVE_PARTS = 6         # single parts tried besides the network's moving set
+JOINTS_PER_PART = 12          # candidate lines per part set (both directions each), cheapest first
+# Lines this far (degrees, between the lines) from the network's axis are hypotheses of
+# render-and-compare: 90 admits every line of the part, since the network's axis is often the
+# wrong one of a part's allowed joints (a bottom hinge for a side hinge). Snapping alone (mode
+# "snap") keeps the snap tolerance.
+SEARCH_TOLERANCE_DEG = 90.0
+FINALISTS = 5                 # hypotheses that get the full camera + magnitude search ...
+FINALIST_MARGIN = 0.3         # ... of those screened at most this far below the best
 PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreement (snap cost, part)
 POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
 FINAL_EVALS = 40              # renders of each finalist's camera + magnitude search

@@ -172,7 +172,10 @@ def test_a_photo_that_does_not_decide_keeps_the_network_magnitude(cabinet):
     grey = np.full((128, 128, 3), 128, np.uint8)
     hyps = refine(points, labels, np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), guess, 0.95,
                   CameraPose(20, 15, 0, 40, 2.2), image=grey, mode="full")
-    assert all(h.motion.magnitude == pytest.approx(guess.magnitude, abs=1e-12) for h in hyps)
+    # (a slide's magnitude is another unit: those hypotheses keep the candidate's tested one)
+    same_type = [h for h in hyps if h.motion.type == guess.type]
+    assert same_type and all(h.motion.magnitude == pytest.approx(guess.magnitude, abs=1e-12) for h in same_type)
+    assert hyps[0].motion.type == guess.type
     assert abs(hyps[0].motion.axis[2]) == pytest.approx(1.0)  # the joint still snaps to the hinge
 
 
@@ -205,7 +208,9 @@ def test_refinement_renders_a_bounded_number_of_views(cabinet, monkeypatch):
     guess = MotionParams(REVOLUTE, [0, 0, -1], [LEFT_HINGE, -0.31, 0.0], np.radians(35)).canonical()
     refine(points, labels, np.array([0.05, 0.6, 0.5]), np.array([False, True, False]), guess, 0.95,
            pose, object_mask=obj_mask, part_mask=part_mask, mode="full")
-    assert 0 < count[0] <= 450  # ~0.5 ms each at 64 px and 2048 points on one core
+    # every line of three part sets, each screened by a magnitude sweep, five finalists searched:
+    # ~0.3 ms each at 64 px and 2048 points on one core
+    assert 0 < count[0] <= 1200
 
 
 def test_splats_off_the_image_draw_only_their_visible_pixels():
