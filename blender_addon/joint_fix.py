@@ -89,11 +89,23 @@ class _FixOperator:
             return False
         return True
 
-    def body_with_part(self, context):
-        body = apply.result_body(context.active_object)
-        if body.ca2t.part is None:
-            raise InputError(f"the part of '{body.name}' was deleted: Revert, then run Transfer again")
-        return body
+    def execute(self, context):
+        """:meth:`fix` on the edited joint; its message is reported, an error cancels (nothing
+        changed: every fix stores the joint only at its end)."""
+        try:
+            body = apply.result_body(context.active_object)
+            if body.ca2t.part is None:
+                raise InputError(f"the part of '{body.name}' was deleted: Revert, then run Transfer again")
+            message = self.fix(context, body)
+        except (CA2TError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
+
+    def fix(self, context, body) -> str:
+        """Change the joint of ``body`` (stored with :func:`_store`); returns the report line."""
+        raise NotImplementedError
 
 
 class OBJECT_OT_ca2t_snap_axis(_FixOperator, bpy.types.Operator):
@@ -107,24 +119,17 @@ class OBJECT_OT_ca2t_snap_axis(_FixOperator, bpy.types.Operator):
                        items=[("X", "X", "The object's X axis"), ("Y", "Y", "The object's Y axis"),
                               ("Z", "Z", "The object's Z axis")])
 
-    def execute(self, context):
-        try:
-            body = self.body_with_part(context)
-            r = body.ca2t
-            # The body's own axes in the joint's frame: the body sat at its Transfer-time world
-            # matrix in that frame, whatever it was moved to since.
-            frame = np.linalg.inv(np.array(r.part.matrix_parent_inverse))[:3, :3]
-            direction = frame[:, "XYZ".index(self.axis)]
-            motion = joint_edit.snap_axis(apply.current_motion(body), direction)
-            pivot = plan.pivot_point(motion, _part_rest(body))
-            _store(body, context.scene, motion, pivot)
-        except (CA2TError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+    def fix(self, context, body) -> str:
+        r = body.ca2t
+        # The body's own axes in the joint's frame: the body sat at its Transfer-time world
+        # matrix in that frame, whatever it was moved to since.
+        frame = np.linalg.inv(np.array(r.part.matrix_parent_inverse))[:3, :3]
+        direction = frame[:, "XYZ".index(self.axis)]
+        motion = joint_edit.snap_axis(apply.current_motion(body), direction)
+        pivot = plan.pivot_point(motion, _part_rest(body))
+        _store(body, context.scene, motion, pivot)
         verb = "turns about" if motion.type == "revolute" else "slides along"
-        self.report({"INFO"}, f"'{r.part.name}' {verb} the object's {self.axis} axis "
-                              f"{_fmt(r.axis)} through {_fmt(r.pivot)}")
-        return {"FINISHED"}
+        return f"'{r.part.name}' {verb} the object's {self.axis} axis {_fmt(r.axis)} through {_fmt(r.pivot)}"
 
 
 class OBJECT_OT_ca2t_snap_edge(_FixOperator, bpy.types.Operator):
@@ -135,46 +140,40 @@ class OBJECT_OT_ca2t_snap_edge(_FixOperator, bpy.types.Operator):
     bl_idname = "object.ca2t_snap_edge"
     bl_label = "Snap to Part Edge"
 
-    def execute(self, context):
+    def fix(self, context, body) -> str:
         from ca2t_core.frame import Normalization
         from ca2t_core.sampling import sample_surface
-        try:
-            body = self.body_with_part(context)
-            r = body.ca2t
-            to_frame = _parent_space(body, r.part)
-            part_v = _part_rest(body)
-            part_t = joints._triangles_of(r.part.data)
-            body_v, body_t = [], []
-            for obj in [body, *(p for p in joints.parts(body) if p != r.part)]:
-                if len(obj.data.polygons) == 0:
-                    continue
-                m = to_frame @ _world_rest_matrix(body, obj)
-                body_v.append(plan.transform_points(m, _mesh_vertices(obj.data)))
-                body_t.append(joints._triangles_of(obj.data))
-            if not body_v:
-                raise InputError(f"'{body.name}' has no faces left to test the part against")
-            rng = np.random.default_rng(0)  # the same samples on every press: cycling is stable
-            # Corners and samples of the body; a big mesh's vertices strided (the grid is coarse).
-            body_pts = np.concatenate([np.concatenate([v[::max(1, len(v) // BODY_VERTICES)],
-                                                       sample_surface(v, t, EDGE_SAMPLES, rng)[0]])
-                                       for v, t in zip(body_v, body_t)])
-            part_pts = np.concatenate([part_v, sample_surface(part_v, part_t, EDGE_SAMPLES // 4, rng)[0]])
-            norm = Normalization.from_points(np.concatenate([body_pts, part_pts]))
-            current = norm.motion_to_normalized(apply.current_motion(body))
-            lines = joint_edit.edge_joints(norm.apply(part_pts), norm.apply(body_pts), current)
-            k = joint_edit.next_edge(lines, current)
-            motion = norm.motion_from_normalized(joint_edit.snapped(lines[k], current))
-            pivot = plan.pivot_point(motion, part_v)
-            _store(body, context.scene, motion, pivot)
-        except (CA2TError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        r = body.ca2t
+        to_frame = _parent_space(body, r.part)
+        part_v = _part_rest(body)
+        part_t = joints._triangles_of(r.part.data)
+        body_v, body_t = [], []
+        for obj in [body, *(p for p in joints.parts(body) if p != r.part)]:
+            if len(obj.data.polygons) == 0:
+                continue
+            m = to_frame @ _world_rest_matrix(body, obj)
+            body_v.append(plan.transform_points(m, _mesh_vertices(obj.data)))
+            body_t.append(joints._triangles_of(obj.data))
+        if not body_v:
+            raise InputError(f"'{body.name}' has no faces left to test the part against")
+        rng = np.random.default_rng(0)  # the same samples on every press: cycling is stable
+        # Corners and samples of the body; a big mesh's vertices strided (the grid is coarse).
+        body_pts = np.concatenate([np.concatenate([v[::max(1, len(v) // BODY_VERTICES)],
+                                                   sample_surface(v, t, EDGE_SAMPLES, rng)[0]])
+                                   for v, t in zip(body_v, body_t)])
+        part_pts = np.concatenate([part_v, sample_surface(part_v, part_t, EDGE_SAMPLES // 4, rng)[0]])
+        norm = Normalization.from_points(np.concatenate([body_pts, part_pts]))
+        current = norm.motion_to_normalized(apply.current_motion(body))
+        lines = joint_edit.edge_joints(norm.apply(part_pts), norm.apply(body_pts), current)
+        k = joint_edit.next_edge(lines, current)
+        motion = norm.motion_from_normalized(joint_edit.snapped(lines[k], current))
+        pivot = plan.pivot_point(motion, part_v)
+        _store(body, context.scene, motion, pivot)
         c = lines[k]
         what = {"edge": "edge", "centre": "centre line", "slide": "box axis"}[c.kind]
         note = "" if not c.blocked else " (every line drives it into the body a little)"
-        self.report({"INFO"}, f"'{r.part.name}' on {what} {k + 1} of {len(lines)}, axis "
-                              f"{_fmt(r.axis)} through {_fmt(r.pivot)}{note}")
-        return {"FINISHED"}
+        return (f"'{r.part.name}' on {what} {k + 1} of {len(lines)}, axis {_fmt(r.axis)} through "
+                f"{_fmt(r.pivot)}{note}")
 
 
 class OBJECT_OT_ca2t_pivot_to_vertex(_FixOperator, bpy.types.Operator):
@@ -221,31 +220,24 @@ class OBJECT_OT_ca2t_pivot_to_vertex(_FixOperator, bpy.types.Operator):
         point = _mesh_vertices(mesh)[sel].mean(0)
         return point, "the vertex" if n == 1 else f"the centre of {n} vertices"
 
-    def execute(self, context):
+    def fix(self, context, body) -> str:
         obj = context.active_object
-        try:
-            body = self.body_with_part(context)
-            r = body.ca2t
-            if context.mode == "EDIT_MESH":
-                point, how = self._selected_edit(obj)
-                # The part's mesh moves with its pivot, and an undo step of Edit Mode would not
-                # hold the keys: the edit happens in Object Mode.
-                bpy.ops.object.mode_set(mode="OBJECT")
-            else:
-                point, how = self._selected_stored(obj)
-            if point is None:
-                raise InputError(f"no vertex of '{obj.name}' is selected: select one in Edit Mode "
-                                 "(Tab), then press Pivot to Selected Vertex")
-            world = plan.transform_points(_world_rest_matrix(body, obj), point[None])
-            pivot = plan.transform_points(_parent_space(body, r.part), world)[0]
-            motion = joint_edit.move_pivot(apply.current_motion(body), pivot)
-            _store(body, context.scene, motion, pivot)
-        except (CA2TError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"the pivot of '{r.part.name}' is on {how} of '{obj.name}' "
-                              f"{_fmt(r.pivot)}")
-        return {"FINISHED"}
+        r = body.ca2t
+        if context.mode == "EDIT_MESH":
+            point, how = self._selected_edit(obj)
+            # The part's mesh moves with its pivot, and an undo step of Edit Mode would not
+            # hold the keys: the edit happens in Object Mode.
+            bpy.ops.object.mode_set(mode="OBJECT")
+        else:
+            point, how = self._selected_stored(obj)
+        if point is None:
+            raise InputError(f"no vertex of '{obj.name}' is selected: select one in Edit Mode "
+                             "(Tab), then press Pivot to Selected Vertex")
+        world = plan.transform_points(_world_rest_matrix(body, obj), point[None])
+        pivot = plan.transform_points(_parent_space(body, r.part), world)[0]
+        motion = joint_edit.move_pivot(apply.current_motion(body), pivot)
+        _store(body, context.scene, motion, pivot)
+        return f"the pivot of '{r.part.name}' is on {how} of '{obj.name}' {_fmt(r.pivot)}"
 
 
 class OBJECT_OT_ca2t_switch_type(_FixOperator, bpy.types.Operator):
@@ -255,22 +247,16 @@ class OBJECT_OT_ca2t_switch_type(_FixOperator, bpy.types.Operator):
     bl_idname = "object.ca2t_switch_type"
     bl_label = "Switch Joint Type"
 
-    def execute(self, context):
-        try:
-            body = self.body_with_part(context)
-            r = body.ca2t
-            before = apply.current_motion(body)
-            motion = joint_edit.switch_type(before, _part_rest(body))
-            _store(body, context.scene, motion, r.pivot)
-        except (CA2TError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+    def fix(self, context, body) -> str:
+        r = body.ca2t
+        before = apply.current_motion(body)
+        motion = joint_edit.switch_type(before, _part_rest(body))
+        _store(body, context.scene, motion, r.pivot)
         if motion.type == "prismatic":
             what = f"slides {motion.magnitude:.3g} units (it turned {before.magnitude:.3g} rad)"
         else:
             what = f"turns {motion.magnitude:.3g} rad (it slid {before.magnitude:.3g} units)"
-        self.report({"INFO"}, f"'{r.part.name}' is {motion.type} now: {what}")
-        return {"FINISHED"}
+        return f"'{r.part.name}' is {motion.type} now: {what}"
 
 
 def draw_buttons(layout, r) -> None:
