@@ -113,3 +113,24 @@ def test_missing_samples_are_named_and_counted(trained, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"error: none of the {len(val)} o_split val samples" in err and val[0] in err
     assert "Traceback" not in err
+
+
+def test_mask_heads_are_scored_against_the_label_masks(tmp_path):
+    """The 2D heads' IoU: a prediction equal to the label mask scores 1, the object's mask in
+    place of the part's scores the part's share of it; no mask file or grey photos: nothing."""
+    from types import SimpleNamespace
+    from PIL import Image
+    labels = np.zeros((128, 128), np.uint8)
+    labels[32:96, 32:96] = 1
+    labels[32:96, 32:48] = 2          # a quarter of the object moves
+    path = tmp_path / "s_mask.png"
+    Image.fromarray(labels).save(path)
+    obj, part = (labels > 0).astype(np.float32), (labels == 2).astype(np.float32)
+    ious = {"object": [], "part": []}
+    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), path, grey=False)
+    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=obj), path, grey=False)
+    assert ious["object"] == [1.0, 1.0] and ious["part"][0] == 1.0
+    assert ious["part"][1] == pytest.approx(0.25)
+    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), tmp_path / "none.png", grey=False)
+    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), path, grey=True)
+    assert len(ious["object"]) == 2

@@ -106,6 +106,9 @@ def run(args) -> int:
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
     print(format_table(table, args.split))
+    if table["ca2t"].get("object_mask_iou") is not None:
+        print(f"2D mask heads (IoU at 64 px with the label masks): object {table['ca2t']['object_mask_iou']:.3f}, "
+              f"moving part {table['ca2t']['part_mask_iou']:.3f}")
     if args.grid:
         draw_grid(qualitative, args.grid)
         print(f"qualitative grid: {args.grid}")
@@ -139,6 +142,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     cfg = predictor.config
     results = {m: [] for m in METHODS}
     parts_right = {m: [] for m in METHODS}
+    mask_ious = {"object": [], "part": []}   # the model's 2D heads against the label masks
     keep_at = set(np.linspace(0, len(data) - 1, keep).round().astype(int).tolist()) if keep else set()
     qualitative = []
     k = predictor.points_per_part
@@ -173,6 +177,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
             gt = MotionParams.from_dict(meta["motion"]).canonical()
             n_links = len(obj.link_names)
             mean, _, moving = predictor.decide_parts(pp.point_probabilities.reshape(n_links, -1))
+            if pp.object_mask is not None:
+                _score_masks(mask_ious, pp, data.root / "samples" / f"{data.ids[i]}_mask.png", grey)
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), REFINE_POINTS)
                 pp, moving, _ = predictor.refine_points(image, pp, obj.seg_points[r], obj.seg_labels[r],
@@ -203,7 +209,23 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                               [x.gt.axis for x in r], [x.gt.magnitude for x in r]) if r else []
         row["axis_median_deg"] = float(np.median(axes)) if len(axes) else float("nan")
         table[m] = row
+    for k, v in mask_ious.items():   # mean IoU at 64 px of the heads' masks thresholded at 0.5
+        table["ca2t"][f"{k}_mask_iou"] = float(np.mean(v)) if v else None
     return table, qualitative
+
+
+def _score_masks(ious: dict, pp, mask_path, grey: bool) -> None:
+    """Append the IoU of the predicted object / moving-part masks with the rendered label mask
+    (0 background, 1 static, 2 moving) where the sample has one (grey photos: none)."""
+    if grey or not mask_path.is_file():
+        return
+    from PIL import Image
+    from ..render_compare import downsample
+    labels = np.asarray(Image.open(mask_path))
+    for key, truth, pred in (("object", labels > 0, pp.object_mask), ("part", labels == 2, pp.part_mask)):
+        t, q = downsample(truth.astype(np.float32), 64) >= 0.5, downsample(pred, 64) >= 0.5
+        union = np.logical_or(t, q).sum()
+        ious[key].append(float(np.logical_and(t, q).sum() / union) if union else 1.0)
 
 
 def _fmt(key: str, v) -> str:
