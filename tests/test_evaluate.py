@@ -134,3 +134,35 @@ def test_mask_heads_are_scored_against_the_label_masks(tmp_path):
     ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), tmp_path / "none.png", grey=False)
     ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), path, grey=True)
     assert len(ious["object"]) == 2
+
+
+def test_refinement_can_score_against_the_label_masks(trained, tmp_path, monkeypatch):
+    """--refine-masks labels hands each sample's label mask to render-and-compare (object and
+    moving part); a sample without one is named in the error."""
+    import shutil
+    from PIL import Image
+    from ca2t_core.errors import InputError
+    data_dir, ck = trained
+    data_copy = tmp_path / "data"
+    shutil.copytree(data_dir, data_copy, ignore=shutil.ignore_patterns("cache"))
+    predictor = Predictor(ck, refine="raw")
+    ids = load_split(data_copy, "all", "val")[:2]
+    data = RenderedDataset(data_copy, predictor.config, ids, images=False)
+    with pytest.raises(InputError, match=ids[0]):
+        ev.evaluate(data, predictor, progress=False, refine="full", label_masks=True)
+    labels = np.zeros((40, 40), np.uint8)
+    labels[10:30, 10:30] = 1
+    labels[10:30, 10:15] = 2
+    for sid in ids:
+        Image.fromarray(labels).save(data_copy / "samples" / f"{sid}_mask.png")
+    seen = []
+    real = predictor.refine_points
+
+    def spy(*args, **kw):
+        seen.append(args[-2:])
+        return real(*args, **kw)
+    monkeypatch.setattr(predictor, "refine_points", spy)
+    table, _ = ev.evaluate(data, predictor, progress=False, refine="full", label_masks=True)
+    assert table["ca2t"]["n"] == 2 and len(seen) == 2
+    obj, part = seen[0]
+    assert obj.sum() == 400 and part.sum() == 100

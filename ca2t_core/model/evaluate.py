@@ -70,6 +70,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pixel-aligned models: read the photo with the true camera plus Gaussian angle "
                    "noise of DEG degrees instead of the predicted camera (how accuracy falls with the "
                    "camera error)")
+    p.add_argument("--refine-masks", choices=("model", "labels"), default="model",
+                   help="what render-and-compare scores against: the model's 2D masks (as in use) or "
+                   "the renderer's label masks (samples/<id>_mask.png: what perfect mask heads would give)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: the cores, at most 4)")
 
@@ -96,10 +99,12 @@ def run(args) -> int:
     start = time.perf_counter()
     table, qualitative = evaluate(data, predictor, seed=args.seed, progress=not args.no_progress,
                                   keep=8 if args.grid else 0, grey=args.image_ablation == "grey",
-                                  refine=mode, batch_size=args.batch_size, camera_noise=args.camera_noise)
+                                  refine=mode, batch_size=args.batch_size, camera_noise=args.camera_noise,
+                                  label_masks=args.refine_masks == "labels")
     seconds = time.perf_counter() - start
     table["settings"] = {"refine": mode, "image_ablation": args.image_ablation, "split": args.split,
                          "checkpoint": str(predictor.path), "camera_noise_deg": args.camera_noise,
+                         "refine_masks": args.refine_masks,
                          "missing_samples": len(missing), "seconds": round(seconds, 2),
                          "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
                          "threads": torch.get_num_threads()}
@@ -119,12 +124,14 @@ def run(args) -> int:
 
 
 def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 0, grey: bool = False,
-             refine: str = "raw", batch_size: int = 32, camera_noise: float = None):
+             refine: str = "raw", batch_size: int = 32, camera_noise: float = None,
+             label_masks: bool = False):
     """Score CA2T-Net (``predictor``) and the baselines on every sample of ``data``.
 
     ``grey``: every image replaced by flat grey; ``refine``: the Predictor's refinement mode
     (raw / snap / full); ``camera_noise`` (degrees): the pixel-aligned features read the photo
-    with the true camera plus that much angle noise (None: the predicted camera, as in use).
+    with the true camera plus that much angle noise (None: the predicted camera, as in use);
+    ``label_masks``: render-and-compare scores against the samples' label masks, not the model's.
     Returns ``{method: aggregate row}`` and up to ``keep`` qualitative
     records (evenly spaced samples) for :func:`draw_grid`.
     """
@@ -181,8 +188,9 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 _score_masks(mask_ious, pp, data.root / "samples" / f"{data.ids[i]}_mask.png", grey)
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), REFINE_POINTS)
+                masks = _label_masks(data.root / "samples" / f"{data.ids[i]}_mask.png") if label_masks else (None, None)
                 pp, moving, _ = predictor.refine_points(image, pp, obj.seg_points[r], obj.seg_labels[r],
-                                                        mean, moving, refine)
+                                                        mean, moving, refine, *masks)
             seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
             seg_pts, seg_lab = obj.seg_points[seg], obj.seg_labels[seg]
             gt_moving = data.moving_links[i][seg_lab]
@@ -212,6 +220,16 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     for k, v in mask_ious.items():   # mean IoU at 64 px of the heads' masks thresholded at 0.5
         table["ca2t"][f"{k}_mask_iou"] = float(np.mean(v)) if v else None
     return table, qualitative
+
+
+def _label_masks(path):
+    """(object, moving part) float maps of a sample's label mask (0 / 1 / 2)."""
+    from PIL import Image
+    from ..errors import InputError
+    if not path.is_file():
+        raise InputError(f"--refine-masks labels: {path} is missing (render with --masks)")
+    labels = np.asarray(Image.open(path))
+    return (labels > 0).astype(np.float32), (labels == 2).astype(np.float32)
 
 
 def _score_masks(ious: dict, pp, mask_path, grey: bool) -> None:
