@@ -40,6 +40,8 @@ JOINTS_PER_PART = 12          # candidate lines per part set (both directions ea
 SEARCH_TOLERANCE_DEG = 90.0
 FINALISTS = 5                 # hypotheses that get the full camera + magnitude search ...
 FINALIST_MARGIN = 0.3         # ... of those screened at most this far below the best
+HYPOTHESES_KEPT = 10          # the answer and its runners-up returned (the add-on stores them) ...
+HYPOTHESES_PER_PART_SET = 3   # ... at most this many of one set of moving parts
 PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreement (snap cost, part)
 POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
 FINAL_EVALS = 40              # renders of each finalist's camera + magnitude search
@@ -206,4 +208,19 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
         v = h.extra["view"]
         h.motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, v.magnitude).canonical()
         h.pose = scene_of(h).pose(v)
-    return hyps
+    return _kept(hyps)
+
+
+def _kept(hyps: list) -> list:
+    """The best :data:`HYPOTHESES_KEPT` of the ranked ``hyps``, at most
+    :data:`HYPOTHESES_PER_PART_SET` of each set of moving parts: the runners-up a user cycles
+    through offer the other parts too, not ten lines of one door."""
+    out, per_set = [], {}
+    for h in hyps:
+        key = h.moving_parts.tobytes()
+        if per_set.get(key, 0) < HYPOTHESES_PER_PART_SET:
+            per_set[key] = per_set.get(key, 0) + 1
+            out.append(h)
+        if len(out) == HYPOTHESES_KEPT:
+            break
+    return out

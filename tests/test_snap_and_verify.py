@@ -284,3 +284,17 @@ def test_a_mask_that_is_nowhere_sure_gives_way_to_the_photo(cabinet):
     unsure = Targets.from_inputs(photo, 0.7 * sil, 0.3 * part)
     assert unsure.estimated and unsure.part is None
     assert soft_iou(sil[::2, ::2], unsure.object) > 0.8 and 0.7 < MASK_CONFIDENCE
+
+
+def test_the_runners_up_kept_offer_other_parts_not_only_lines_of_one():
+    from ca2t_core.refine import HYPOTHESES_KEPT, HYPOTHESES_PER_PART_SET, Hypothesis, _kept
+    motion = MotionParams(REVOLUTE, [0, 0, 1], [0.3, -0.3, 0.0], 0.5)
+    pose = CameraPose(20, 15, 0, 40, 2.2)
+    ranked = [Hypothesis(np.array([False, True, False]), motion, pose, 1.0 - 0.01 * k) for k in range(12)]
+    ranked += [Hypothesis(np.array([False, False, True]), motion, pose, 0.5 - 0.01 * k) for k in range(12)]
+    ranked += [Hypothesis(np.array([True, False, False]), motion, pose, 0.1)]
+    kept = _kept(ranked)
+    assert kept[0] is ranked[0] and [h.score for h in kept] == sorted((h.score for h in kept), reverse=True)
+    sets = [tuple(h.moving_parts) for h in kept]
+    assert len(kept) <= HYPOTHESES_KEPT and len(set(sets)) == 3
+    assert all(sets.count(s) <= HYPOTHESES_PER_PART_SET for s in set(sets))
