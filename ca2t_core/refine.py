@@ -46,10 +46,12 @@ PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreem
 POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
 FINAL_EVALS = 40              # renders of each finalist's camera + magnitude search
 MAGNITUDE_EVALS = 10          # then of its magnitude alone at that camera
-# A magnitude other than the network's must raise the render score by this much (silhouette
-# only: the silhouette barely changes with how far a door is open; with a part mask the part's
-# IoU pins it), else the network's magnitude stays.
-MAGNITUDE_GAIN = {False: 0.12, True: 0.0}
+# A magnitude other than the network's must raise the render score by this much, else the
+# network's magnitude stays: with the silhouette alone (it barely changes with how far a door is
+# open) and with the model's own part mask (IoU 0.32 with the true one: with no gain refinement
+# raised Mag-R on 200 held-out images from 15.8 to 23.7 deg, with this one and the part IoU at
+# half weight to 16.4); a part mask given from outside (a true one) pins it and decides.
+MAGNITUDE_GAIN = {"silhouette": 0.12, "model": 0.12, "given": 0.0}
 MAX_BODY_SHARE = 0.5          # a part holding more of the points than this is the body, not a candidate
 
 
@@ -112,14 +114,16 @@ def _nearest_lines(ranked, n_lines: int, merge: float = 0.05) -> list:
 
 
 def refine(points, labels, part_probabilities, moving, motion: MotionParams, type_probability: float,
-           pose: CameraPose, image=None, object_mask=None, part_mask=None, mode: str = "full") -> list:
+           pose: CameraPose, image=None, object_mask=None, part_mask=None, mode: str = "full",
+           masks_from: str = "given") -> list:
     """Ranked hypotheses for one prediction (see the module docstring).
 
     ``points`` (N, 3) rest-state samples, normalized frame, with candidate part ids ``labels``
     (N,); ``part_probabilities`` (P,), ``moving`` (P,) bool: the network's part decision;
     ``motion`` its joint (canonical), ``type_probability`` P(its type); ``pose`` its camera;
     ``image`` (H, W, 3) uint8 the network input, ``object_mask`` / ``part_mask`` (H, W) float
-    maps where the model predicts them.
+    maps where the model predicts them; ``masks_from``: "model" when they are the model's own
+    heads' (then a magnitude needs :data:`MAGNITUDE_GAIN` ["model"]), "given" otherwise.
     """
     if mode not in MODES:
         raise ValueError(f"refine mode must be one of {MODES}, not {mode!r}")
@@ -159,10 +163,11 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     if not hyps:
         hyps = [raw]
     targets = Targets.from_inputs(image, object_mask, part_mask)
-    return _render_and_compare(points, labels, hyps, pose, targets)
+    gain = MAGNITUDE_GAIN["silhouette" if targets.part is None else masks_from]
+    return _render_and_compare(points, labels, hyps, pose, targets, gain)
 
 
-def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets) -> list:
+def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets, gain: float) -> list:
     """Every hypothesis screened by a magnitude sweep at the network's camera (framed to the
     target's size), the finalists searched over camera and magnitude from there, the best
     polished; ranked by render score minus the weighted prior. Each search starts from the
@@ -173,7 +178,6 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
         if id(h) not in scenes:
             scenes[id(h)] = ArticulatedScene(points, h.moving_parts[labels], h.motion, targets)
         return scenes[id(h)]
-    gain = MAGNITUDE_GAIN[targets.part is not None]
     for h in hyps:
         sc = scene_of(h)
         start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,

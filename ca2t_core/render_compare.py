@@ -31,7 +31,10 @@ RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
 SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)
 MASK_CONFIDENCE = 0.8       # a target mask is used only when some pixel of it reaches this value
-PART_WEIGHT = 1.0           # the moving-part IoU's weight next to the silhouette's
+# The moving-part IoU's weight next to the silhouette's: the model's part masks are coarse (IoU
+# 0.32 with the true ones); at 1.0, 200 held-out images scored Type 79.0 / part 70.5%, at 0.5
+# 80.5 / 72.0%.
+PART_WEIGHT = 0.5
 FOV_BOUNDS = (12.0, 75.0)
 MARGIN_BOUNDS = (0.8, 1.8)
 PALETTE_COLOURS = 160       # border colours kept as the background's palette

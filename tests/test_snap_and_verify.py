@@ -186,9 +186,9 @@ def test_without_a_part_mask_another_magnitude_needs_a_gain_in_the_render_score(
     pose, obj_mask, _ = true_view(points, labels, 2, truth)
     guess = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(40)).canonical()
     args = (points, labels, np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), guess, 0.95, pose)
-    monkeypatch.setitem(R.MAGNITUDE_GAIN, False, 0.0)
+    monkeypatch.setitem(R.MAGNITUDE_GAIN, "silhouette", 0.0)
     free = refine(*args, object_mask=obj_mask, mode="full")[0]
-    monkeypatch.setitem(R.MAGNITUDE_GAIN, False, np.inf)
+    monkeypatch.setitem(R.MAGNITUDE_GAIN, "silhouette", np.inf)
     kept = refine(*args, object_mask=obj_mask, mode="full")[0]
     assert kept.motion.magnitude == pytest.approx(guess.magnitude)
     assert abs(np.degrees(free.motion.magnitude - truth.magnitude)) < abs(np.degrees(guess.magnitude - truth.magnitude))
@@ -244,8 +244,8 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
     seen = []
 
-    def recording(points, labels, hyps, pose, targets):
-        seen.append(targets)
+    def recording(points, labels, hyps, pose, targets, gain):
+        seen.append((targets, gain))
         return hyps
     monkeypatch.setattr(R, "_render_and_compare", recording)
     predictor = Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"))
@@ -253,8 +253,9 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
                          object_mask=obj_mask, part_mask=part_mask)
     predictor.refine_points(np.full((128, 128, 3), 128, np.uint8), pp, points, labels,
                             np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), "full")
-    (targets,) = seen
+    ((targets, gain),) = seen
     assert not targets.estimated and targets.part is not None  # the masks, not the photo's estimate
+    assert gain == R.MAGNITUDE_GAIN["model"]  # the model's own part mask does not decide the magnitude alone
     np.testing.assert_allclose(targets.part.mean(), part_mask.mean(), rtol=1e-5)
 
 

@@ -294,11 +294,12 @@ class Predictor:
         from ..dataset import load_image
         from ..refine import refine as refine_hypotheses
         mode = self.refine_mode if mode is None else refine_mode_of(mode)
+        masks_from = "given" if part_mask is not None else "model"
         object_mask = getattr(pp, "object_mask", None) if object_mask is None else object_mask
         part_mask = getattr(pp, "part_mask", None) if part_mask is None else part_mask
         img = load_image(image, self.config.resolution) if mode == "full" else None
         hyps = refine_hypotheses(points, labels, part_probabilities, moving, pp.motion, pp.type_probability,
-                                 self.pose_of(pp.angles), img, object_mask, part_mask, mode)
+                                 self.pose_of(pp.angles), img, object_mask, part_mask, mode, masks_from)
         best = hyps[0]
         out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability)
         return out, best.moving_parts.copy(), hyps
