@@ -130,12 +130,12 @@ PRESETS = {
                       pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
                       seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
                       final_epochs=5, pixel_aligned=True, preset="cpu_pix"),
-    # "cpu_pix" with the auxiliary object / moving-part mask heads (the shipped model).
+    # "cpu_pix" with the auxiliary object / moving-part mask heads (stages 1 and 2 of the shipped model).
     "cpu_pix_mask": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
                            pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
                            seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
                            final_epochs=5, pixel_aligned=True, lambda_mask=1.0, preset="cpu_pix_mask"),
-    # "cpu_pix_mask" with the stride-4 mask decoder and the stronger mask loss of its last stage.
+    # "cpu_pix_mask" with the stride-4 mask decoder and the stronger mask loss (the shipped model, stage 3).
     "cpu_pix_mask4": Config(resolution=128, resnet_width=32, shape_points=1024, seg_points=500,
                             pointnet_hidden=(64, 128, 512), batch_size=32, views_per_object=4,
                             seg_point_encoding="fourier", seg_part_feature=True, epochs=25,
