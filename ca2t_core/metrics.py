@@ -100,27 +100,11 @@ def seg_accuracy(pred_labels, gt_labels) -> float:
     return float(np.mean(p == g)) if len(p) else math.nan
 
 
-def nearest_distances(a, b, chunk: int = 1024) -> np.ndarray:
-    """(N,) Euclidean distance from each point of ``a`` (N, 3) to its nearest point of ``b`` (M, 3).
-
-    Brute force in chunks of ``chunk`` rows (a few thousand points take milliseconds).
-    """
-    a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
-    b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
-    if len(b) == 0:
-        raise ValueError("nearest_distances needs a non-empty second point set")
-    bb = np.einsum("ij,ij->i", b, b)
-    out = np.empty(len(a))
-    for s in range(0, len(a), chunk):
-        x = a[s:s + chunk]
-        d2 = np.einsum("ij,ij->i", x, x)[:, None] + bb[None] - 2.0 * (x @ b.T)
-        out[s:s + chunk] = np.sqrt(np.maximum(d2.min(1), 0.0))
-    return out
-
-
 def nearest_both_ways(a, b, chunk: int = 1024):
-    """``(a -> b, b -> a)``: the nearest-neighbour distances (N,) and (M,) of both point sets
-    from one distance matrix per chunk (what Chamfer and F1 both need)."""
+    """``(a -> b, b -> a)``: the Euclidean distance (N,) from each point of ``a`` (N, 3) to its
+    nearest point of ``b`` (M, 3), and (M,) the converse, from one distance matrix per chunk of
+    ``chunk`` rows of ``a`` (what Chamfer and F1 both need; a few thousand points take
+    milliseconds)."""
     a = np.asarray(a, dtype=np.float64).reshape(-1, 3)
     b = np.asarray(b, dtype=np.float64).reshape(-1, 3)
     if len(a) == 0 or len(b) == 0:

@@ -6,7 +6,7 @@ import pytest
 
 from ca2t_core.metrics import (METRIC_KEYS, SampleResult, aggregate, articulate, axis_error_deg,
                                chamfer_distance, f1_score, mag_p_error, mag_r_error_deg,
-                               nearest_distances, origin_l1, pose_accuracy, score_sample,
+                               nearest_both_ways, origin_l1, pose_accuracy, score_sample,
                                seg_accuracy, type_accuracy)
 from ca2t_core.motion import MotionParams
 
@@ -49,15 +49,19 @@ def test_seg_accuracy():
 def test_chamfer_and_nearest_distances():
     a = np.array([[0, 0, 0], [1, 0, 0]], float)
     b = np.array([[0, 0, 0.5]], float)
-    np.testing.assert_allclose(nearest_distances(a, b), [0.5, math.sqrt(1.25)])
+    ab, ba = nearest_both_ways(a, b)
+    np.testing.assert_allclose(ab, [0.5, math.sqrt(1.25)])
+    np.testing.assert_allclose(ba, [0.5])
     assert chamfer_distance(a, b) == pytest.approx((0.5 + math.sqrt(1.25)) / 2 + 0.5)
     assert chamfer_distance(a, a) == pytest.approx(0.0, abs=1e-7)
     # a flat cloud shifted by d along its normal: every nearest neighbour is d away
     p = np.random.default_rng(0).uniform(-0.5, 0.5, (3000, 3)) * [1, 1, 0]
     assert chamfer_distance(p, p + [0, 0, 0.25]) == pytest.approx(0.5, rel=1e-9)
     q = np.random.default_rng(1).uniform(-0.5, 0.5, (700, 3))
-    brute = np.sqrt(((p[:, None] - q[None]) ** 2).sum(-1)).min(1)
-    np.testing.assert_allclose(nearest_distances(p, q, chunk=97), brute, atol=1e-9)
+    d = np.sqrt(((p[:, None] - q[None]) ** 2).sum(-1))
+    pq, qp = nearest_both_ways(p, q, chunk=97)
+    np.testing.assert_allclose(pq, d.min(1), atol=1e-9)
+    np.testing.assert_allclose(qp, d.min(0), atol=1e-9)
 
 
 def test_f1_score():
