@@ -197,16 +197,33 @@ class MaskCache(_SampleCache):
     kind = "masks"
 
     def build(self, tmp: Path, progress: bool = True) -> None:
-        from PIL import Image
         from tqdm import tqdm
         r = self.resolution
         out = np.full((len(self.ids), r, r), 255, np.uint8)
         for i, sid in enumerate(tqdm(self.ids, desc=f"mask cache {r}px", disable=not progress, unit="img")):
-            path = self.root / "samples" / f"{sid}_mask.png"
-            if path.is_file():
-                with Image.open(path) as im:
-                    out[i] = np.asarray(im.convert("L").resize((r, r), Image.NEAREST))
+            labels = read_label_mask(self.root, sid, r)
+            if labels is not None:
+                out[i] = labels
         np.save(tmp, out)
+
+
+def label_mask_path(root, sid: str) -> Path:
+    """``samples/<id>_mask.png`` of a rendered dataset."""
+    return Path(root) / "samples" / f"{sid}_mask.png"
+
+
+def read_label_mask(root, sid: str, resolution: int = None):
+    """uint8 (H, W) label mask of a sample (0 background, 1 static, 2 moving), nearest-neighbour
+    resized to ``resolution`` when given; None when the sample has no mask file."""
+    path = label_mask_path(root, sid)
+    if not path.is_file():
+        return None
+    from PIL import Image
+    with Image.open(path) as im:
+        im = im.convert("L")
+        if resolution:
+            im = im.resize((int(resolution), int(resolution)), Image.NEAREST)
+        return np.asarray(im)
 
 
 def training_camera(rng: np.random.Generator, pose: dict, radius: float, config) -> np.ndarray:

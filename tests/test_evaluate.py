@@ -117,23 +117,25 @@ def test_missing_samples_are_named_and_counted(trained, tmp_path, capsys):
 
 def test_mask_heads_are_scored_against_the_label_masks(tmp_path):
     """The 2D heads' IoU: a prediction equal to the label mask scores 1, the object's mask in
-    place of the part's scores the part's share of it; no mask file or grey photos: nothing."""
+    place of the part's scores the part's share of it; no mask file: nothing to score (grey
+    photos: see the label-mask test below)."""
     from types import SimpleNamespace
     from PIL import Image
+    from ca2t_core.dataset import read_label_mask
     labels = np.zeros((128, 128), np.uint8)
     labels[32:96, 32:96] = 1
     labels[32:96, 32:48] = 2          # a quarter of the object moves
-    path = tmp_path / "s_mask.png"
-    Image.fromarray(labels).save(path)
+    (tmp_path / "samples").mkdir()
+    Image.fromarray(labels).save(tmp_path / "samples" / "s_mask.png")
+    read = read_label_mask(tmp_path, "s")
+    assert np.array_equal(read, labels) and read_label_mask(tmp_path, "s", 32).shape == (32, 32)
     obj, part = (labels > 0).astype(np.float32), (labels == 2).astype(np.float32)
     ious = {"object": [], "part": []}
-    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), path, grey=False)
-    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=obj), path, grey=False)
+    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), read)
+    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=obj), read)
     assert ious["object"] == [1.0, 1.0] and ious["part"][0] == 1.0
     assert ious["part"][1] == pytest.approx(0.25)
-    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), tmp_path / "none.png", grey=False)
-    ev._score_masks(ious, SimpleNamespace(object_mask=obj, part_mask=part), path, grey=True)
-    assert len(ious["object"]) == 2
+    assert read_label_mask(tmp_path, "none") is None
 
 
 def test_refinement_can_score_against_the_label_masks(trained, tmp_path, monkeypatch):
@@ -166,3 +168,7 @@ def test_refinement_can_score_against_the_label_masks(trained, tmp_path, monkeyp
     assert table["ca2t"]["n"] == 2 and len(seen) == 2
     obj, part = seen[0]
     assert obj.sum() == 400 and part.sum() == 100
+    # the mask heads are scored where the samples have masks, never on grey photos
+    assert 0 <= table["ca2t"]["object_mask_iou"] <= 1 and 0 <= table["ca2t"]["part_mask_iou"] <= 1
+    grey, _ = ev.evaluate(data, predictor, progress=False, grey=True)
+    assert grey["ca2t"]["object_mask_iou"] is None

@@ -79,9 +79,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     import torch
-    from ..dataset import RenderedDataset
+    from ..dataset import RenderedDataset, present_samples
     from .predictor import Predictor
-    from ..dataset import present_samples
     ids, missing = present_samples(args.data, args.split, "val", "ca2t evaluate")
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     predictor = Predictor(args.checkpoint, device=args.device)
@@ -137,7 +136,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     """
     from tqdm import tqdm
     from ..camera import CameraPose, rotation_errors_deg
-    from ..dataset import choose, load_image
+    from ..dataset import choose, load_image, read_label_mask
     from ..metrics import aggregate, axis_error_deg, score_sample
     from ..motion import MotionParams
     from .baselines import FreqMot, RandMot
@@ -184,11 +183,12 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
             gt = MotionParams.from_dict(meta["motion"]).canonical()
             n_links = len(obj.link_names)
             mean, _, moving = predictor.decide_parts(pp.point_probabilities.reshape(n_links, -1))
-            if pp.object_mask is not None:
-                _score_masks(mask_ious, pp, data.root / "samples" / f"{data.ids[i]}_mask.png", grey)
+            labels = read_label_mask(data.root, data.ids[i]) if (pp.object_mask is not None or label_masks) else None
+            if pp.object_mask is not None and labels is not None and not grey:
+                _score_masks(mask_ious, pp, labels)
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), REFINE_POINTS)
-                masks = _label_masks(data.root / "samples" / f"{data.ids[i]}_mask.png") if label_masks else (None, None)
+                masks = _label_masks(labels, data.root, data.ids[i]) if label_masks else (None, None)
                 pp, moving, _ = predictor.refine_points(image, pp, obj.seg_points[r], obj.seg_labels[r],
                                                         mean, moving, refine, *masks)
             seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
@@ -222,24 +222,20 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     return table, qualitative
 
 
-def _label_masks(path):
-    """(object, moving part) float maps of a sample's label mask (0 / 1 / 2)."""
-    from PIL import Image
+def _label_masks(labels, root, sid: str):
+    """(object, moving part) float maps of a sample's label mask ``labels`` (0 / 1 / 2; None:
+    the sample has none, an error naming its file)."""
+    from ..dataset import label_mask_path
     from ..errors import InputError
-    if not path.is_file():
-        raise InputError(f"--refine-masks labels: {path} is missing (render with --masks)")
-    labels = np.asarray(Image.open(path))
+    if labels is None:
+        raise InputError(f"--refine-masks labels: {label_mask_path(root, sid)} is missing (render with --masks)")
     return (labels > 0).astype(np.float32), (labels == 2).astype(np.float32)
 
 
-def _score_masks(ious: dict, pp, mask_path, grey: bool) -> None:
-    """Append the IoU of the predicted object / moving-part masks with the rendered label mask
-    (0 background, 1 static, 2 moving) where the sample has one (grey photos: none)."""
-    if grey or not mask_path.is_file():
-        return
-    from PIL import Image
+def _score_masks(ious: dict, pp, labels) -> None:
+    """Append the IoU of the predicted object / moving-part masks with a sample's label mask
+    ``labels`` (0 background, 1 static, 2 moving)."""
     from ..render_compare import downsample
-    labels = np.asarray(Image.open(mask_path))
     for key, truth, pred in (("object", labels > 0, pp.object_mask), ("part", labels == 2, pp.part_mask)):
         t, q = downsample(truth.astype(np.float32), 64) >= 0.5, downsample(pred, 64) >= 0.5
         union = np.logical_or(t, q).sum()
