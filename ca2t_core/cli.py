@@ -21,6 +21,7 @@ COMMANDS = {
     "generate": ("ca2t_core.procedural.command", "write procedural articulated objects"),
     "render": ("ca2t_core.render_driver", "render a training/evaluation set with Blender"),
     "train": ("ca2t_core.model.train", "train CA2T-Net"),
+    "train-critic": ("ca2t_core.model.critic_train", "train the joint critic that checks hypotheses against the photo"),
     "evaluate": ("ca2t_core.model.evaluate", "evaluate CA2T-Net, RandMot and FreqMot (Table 2)"),
     "transfer": ("ca2t_headless.transfer", "mesh + photo in, animated glTF out (headless add-on path)"),
     "demo": ("ca2t_headless.demo", "run the main job on the bundled example"),

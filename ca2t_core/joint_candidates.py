@@ -9,8 +9,11 @@ never passes through the body. This module turns that into a finite list of join
 - :class:`BodyGrid`: a voxel grid of the rest-state object (body and part together, so the part
   closes the opening it covers) with the cells inside the closed shell (flood fill from outside)
   and the cells next to the body's surface.
-- :func:`joint_candidates`: revolute about each of the box's 12 edge lines and about the 3 lines
-  through its centre (dials, knobs), prismatic along each box axis; every one in both directions,
+- :func:`joint_candidates`: revolute about each of the box's 12 edge lines, the 4 edges of its main
+  face plane (:func:`slab_edge_lines`: a door's own edges when a handle or a lip widens its box),
+  the 3 lines through where it meets the body (:func:`attachment_lines`: levers, spouts) and the
+  3 lines through its centre (dials, knobs), prismatic along each box axis (small parts may be
+  pressed into their housing); every one in both directions,
   each with the share of the part's points the motion drives into the body (:meth:`BodyGrid.penetration`)
   and, for edges, how much of the edge lies along the body (``contact``).
 
@@ -31,6 +34,15 @@ GRID_PAD = 0.6               # grid margin around the object, normalized units (
 FRAME_ALIGNED_SLACK = 1.3    # keep the frame-aligned box unless the PCA box is this much smaller
 PENETRATION_FRACTIONS = (0.25, 0.5, 0.75, 1.0)  # shares of the magnitude at which the part is tested
 PENETRATION_LIMIT = 0.08     # a candidate driving more than this share of points into the body is dropped
+# ... for a slide (tested against the body's own cells): on 300 held-out procedural images (true
+# magnitudes) 0.2 keeps 98.7% of the true slides (0.08 kept 84%) and still blocks 28% of the
+# reversed ones; the critic sorts out the rest.
+SLIDE_PENETRATION_LIMIT = 0.2
+SMALL_PART = 0.18            # parts whose largest side is under this (normalized) are buttons, knobs:
+                             # a slide may press them into their housing (joint_options.SMALL_RATIO)
+PLANE_BIN = 0.01             # bin (normalized units) of the histogram that finds a part's main face plane
+PLANE_MIN_SHARE = 0.2        # the main plane must hold this share of the part's points
+ATTACH_RADIUS = 0.03         # part points this close to the body are where the part is attached
 PENETRATION_POINTS = 192     # part points tested (evenly strided), enough for a share of a few percent
 DEFAULT_MAGNITUDE = {REVOLUTE: np.radians(60.0), PRISMATIC: 0.25}  # when the prediction is of the other type
 
@@ -96,7 +108,8 @@ class BodyGrid:
         self.shape = tuple(np.ceil((allp.max(0) + pad - self.lo) / self.h).astype(int) + 1)
         shell = _dilate(self._occupancy(allp), 1)
         self.inside = ~_flood_from_border(~shell) & ~shell
-        self.near_body = _dilate(self._occupancy(body), 1) if len(body) else np.zeros(self.shape, bool)
+        self.body = self._occupancy(body) if len(body) else np.zeros(self.shape, bool)
+        self.near_body = _dilate(self.body, 1)
 
     def _cells(self, points):
         idx = np.floor((np.asarray(points, dtype=np.float64) - self.lo) / self.h).astype(np.int64)
@@ -119,16 +132,19 @@ class BodyGrid:
     def penetration(self, part_points, motion: MotionParams, fractions=PENETRATION_FRACTIONS) -> float:
         """Largest share, over ``fractions`` of the magnitude, of the part's (M, 3) points that the
         motion takes into the body: into the enclosed inside when they were not inside at rest,
-        or next to the body's surface when they were not at rest."""
+        or next to the body's surface when they were not at rest. A slide is tested against the
+        body's own cells, not the cells next to them: a sash or a lid slides along the frame or
+        the top it touches, and only crossing a surface (or entering the closed inside) blocks it."""
         p = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
         if len(p) == 0:
             return 0.0
+        surface = self.body if motion.type == PRISMATIC else self.near_body
         inside0 = self.lookup(self.inside, p)
-        near0 = self.lookup(self.near_body, p)
+        near0 = self.lookup(surface, p)
         worst = 0.0
         for t in fractions:
             q = apply_motion(p, motion, t)
-            bad = (self.lookup(self.inside, q) & ~inside0) | (self.lookup(self.near_body, q) & ~near0)
+            bad = (self.lookup(self.inside, q) & ~inside0) | (self.lookup(surface, q) & ~near0)
             worst = max(worst, float(bad.mean()))
         return worst
 
@@ -165,17 +181,20 @@ def _flood_from_border(free: np.ndarray) -> np.ndarray:
 class JointCandidate:
     """One geometric joint of a part. ``motion``: axis in the direction whose positive magnitude
     is tested, origin on the line, magnitude the one tested; ``kind``: "edge", "centre" or
-    "slide"; ``contact``: share of an edge's length along the body (0 for the others);
-    ``penetration``: :meth:`BodyGrid.penetration` of the motion."""
+    "slide" ("slab": an edge of the part's main face plane; "attach": a line through where the
+    part meets the body); ``contact``: share of an edge's length along the body (0 for the
+    others); ``penetration``: :meth:`BodyGrid.penetration` of the motion, ``limit`` the share
+    above which it is blocked."""
 
     motion: MotionParams
     kind: str
     contact: float
     penetration: float
+    limit: float = PENETRATION_LIMIT
 
     @property
     def blocked(self) -> bool:
-        return self.penetration > PENETRATION_LIMIT
+        return self.penetration > self.limit
 
 
 def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid = None) -> list:
@@ -184,7 +203,7 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
     ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
     default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
-    direction (a flat part's coincident edges) are listed once. Returns 30 revolute + 6
+    direction (a flat part's coincident edges) are listed once. Returns 44 revolute + 6
     prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
     """
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
@@ -195,6 +214,8 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     box = oriented_box(part)
     lines = [(p, d, hl, "edge") for p, d, hl in box.edge_lines()]
     lines += [(box.center.copy(), box.axes[k].copy(), float(box.half[k]), "centre") for k in range(3)]
+    lines += [(p, d, hl, "slab") for p, d, hl in slab_edge_lines(part, box)]
+    lines += [(p, d, hl, "attach") for p, d, hl in attachment_lines(part, body_points, box)]
     kept = []
     for p, d, hl, kind in lines:
         if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < 0.01
@@ -204,14 +225,69 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     out = []
     for p, d, hl, kind in kept:
         contact = 0.0
-        if kind == "edge":
+        if kind in ("edge", "slab"):
             along = p[None] + np.linspace(-hl, hl, 9)[:, None] * d[None]
             contact = float(grid.lookup(grid.near_body, along).mean())
         for sign in (1.0, -1.0):
             m = MotionParams(REVOLUTE, sign * d, p, mags[REVOLUTE])
             out.append(JointCandidate(m, kind, contact, grid.penetration(tested, m)))
+    slide_limit = 1.0 if 2.0 * float(box.half.max()) < SMALL_PART else SLIDE_PENETRATION_LIMIT
     for k in range(3):
         for sign in (1.0, -1.0):
             m = MotionParams(PRISMATIC, sign * box.axes[k], box.center, mags[PRISMATIC])
-            out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m)))
+            out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m), slide_limit))
     return out
+
+
+def slab_edge_lines(part_points, box: PartBox) -> list:
+    """The 4 edges of the part's main face plane, as (point, direction, half length) triples.
+
+    The plane is the box axis' histogram bin (:data:`PLANE_BIN`) holding most points (a door's
+    front, where points are spread by area); its edges are the extents of the points within a
+    bin of it along the other two box axes. A handle, a lip or a frame of the part lies off that
+    plane, so these edges are the panel's own where the box's edges are not. Empty when no
+    plane holds :data:`PLANE_MIN_SHARE` of the points."""
+    p = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    if len(p) < 20:
+        return []
+    local = (p - box.center) @ box.axes.T
+    best = None
+    for k in range(3):
+        x = local[:, k]
+        n_bins = max(1, int(np.ceil((x.max() - x.min()) / PLANE_BIN)))
+        counts, edges = np.histogram(x, bins=n_bins)
+        j = int(np.argmax(counts))
+        c = 0.5 * (edges[j] + edges[j + 1])
+        on = np.abs(x - c) <= PLANE_BIN
+        if best is None or on.sum() > best[2].sum():
+            best = (k, c, on)
+    k, c, on = best
+    if on.mean() < PLANE_MIN_SHARE:
+        return []
+    i, j = [a for a in range(3) if a != k]
+    lo, hi = local[on].min(0), local[on].max(0)
+    out = []
+    for along, across in ((i, j), (j, i)):
+        mid = 0.5 * (lo[along] + hi[along])
+        for end in (lo[across], hi[across]):
+            q = np.zeros(3)
+            q[k], q[along], q[across] = c, mid, end
+            out.append((box.center + q @ box.axes, box.axes[along].copy(), 0.5 * float(hi[along] - lo[along])))
+    return out
+
+
+def attachment_lines(part_points, body_points, box: PartBox) -> list:
+    """Lines along the 3 box axes through the centroid of the part's points within
+    :data:`ATTACH_RADIUS` of the body: a lever, a spout or a handle turns about where it meets
+    the body, not about its box. Empty when the part touches the body nowhere."""
+    from scipy.spatial import cKDTree
+    body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
+    part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    if len(body) == 0 or len(part) == 0:
+        return []
+    dist, _ = cKDTree(body).query(part, distance_upper_bound=ATTACH_RADIUS)
+    touching = part[np.isfinite(dist)]
+    if len(touching) < 3:
+        return []
+    c = touching.mean(0)
+    return [(c.copy(), box.axes[k].copy(), float(box.half[k])) for k in range(3)]

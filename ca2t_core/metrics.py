@@ -222,3 +222,40 @@ def aggregate(results) -> dict:
     out["chamfer"] = _mean([r.chamfer for r in results])
     out["f1_01"] = _mean([r.f1 for r in results])
     return out
+
+
+# ---- success: what a user needs with no hand fix (CONVENTIONS.md, Metrics) -----------------
+SUCCESS_AXIS_DEG = math.degrees(0.25)   # 14.3 degrees, direction included
+SUCCESS_ORIGIN = 0.05                   # normalized units, true origin to the predicted hinge line
+RECALL_AXIS_DEG = 10.0                  # candidate recall: a candidate this close is the true joint
+RECALL_ORIGIN = 0.05
+
+
+def line_distance(point, origin, axis) -> float:
+    """Distance from ``point`` (3,) to the line through ``origin`` (3,) along ``axis`` (3,)."""
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    d = np.asarray(point, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
+    return float(np.linalg.norm(d - (d @ a) * a))
+
+
+def joint_matches(pred: MotionParams, gt: MotionParams, axis_deg: float = SUCCESS_AXIS_DEG,
+                  origin: float = SUCCESS_ORIGIN) -> bool:
+    """The predicted joint is the true one: same type, canonical axes within ``axis_deg``
+    (signed: the opposite direction is another motion) and, for a revolute joint, the true
+    origin within ``origin`` of the predicted line. A magnitude of 0 counts as positive (a
+    candidate tested at rest keeps its direction)."""
+    if pred.type != gt.type:
+        return False
+    pm = pred.magnitude if pred.magnitude != 0 else 1.0
+    gm = gt.magnitude if gt.magnitude != 0 else 1.0
+    if float(axis_error_deg([pred.axis], [pm], [gt.axis], [gm])[0]) > axis_deg:
+        return False
+    return gt.type != REVOLUTE or line_distance(gt.origin, pred.origin, pred.axis) <= origin
+
+
+def is_success(pred_moving, gt_moving, pred: MotionParams, gt: MotionParams) -> bool:
+    """Success of one answer: the set of moving parts ((P,) bool each) exactly right and
+    :func:`joint_matches` at the success tolerances."""
+    return bool(np.array_equal(np.asarray(pred_moving, bool), np.asarray(gt_moving, bool))) \
+        and joint_matches(pred, gt)

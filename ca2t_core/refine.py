@@ -75,7 +75,8 @@ class Hypothesis:
         return {"moving_parts": np.flatnonzero(self.moving_parts).tolist(), "motion": self.motion.to_dict(),
                 "pose": self.pose.to_dict(), "score": float(self.score),
                 "render_score": None if self.render_score is None else float(self.render_score),
-                "prior": float(self.prior), "source": self.source}
+                "prior": float(self.prior), "source": self.source,
+                "critic_score": None if "critic" not in self.extra else float(self.extra["critic"])}
 
 
 def _part_sets(labels, part_probabilities, moving):
@@ -115,7 +116,8 @@ def _nearest_lines(ranked, n_lines: int, merge: float = 0.05) -> list:
 
 def refine(points, labels, part_probabilities, moving, motion: MotionParams, type_probability: float,
            pose: CameraPose, image=None, object_mask=None, part_mask=None, mode: str = "full",
-           masks_from: str = "given") -> list:
+           masks_from: str = "given", critic=None, true_pose: CameraPose = None,
+           true_parts=None) -> list:
     """Ranked hypotheses for one prediction (see the module docstring).
 
     ``points`` (N, 3) rest-state samples, normalized frame, with candidate part ids ``labels``
@@ -124,6 +126,10 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     ``image`` (H, W, 3) uint8 the network input, ``object_mask`` / ``part_mask`` (H, W) float
     maps where the model predicts them; ``masks_from``: "model" when they are the model's own
     heads' (then a magnitude needs :data:`MAGNITUDE_GAIN` ["model"]), "given" otherwise.
+    ``critic``: a ``model.critic.Critic`` that ranks the hypotheses of mode "full" against the
+    photo (None: the mask score ranks them). The oracle rungs of ``ca2t evaluate``:
+    ``true_pose`` fixes the camera (no camera search), ``true_parts`` (P,) bool is the only
+    part set tried.
     """
     if mode not in MODES:
         raise ValueError(f"refine mode must be one of {MODES}, not {mode!r}")
@@ -134,6 +140,8 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     if mode == "raw":
         return [raw]
     sets = _part_sets(labels, part_probabilities, moving) if mode == "full" else [(moving, 0.0)]
+    if true_parts is not None:
+        sets = [(np.asarray(true_parts, bool).copy(), 0.0)]
     hyps = []
     for k, (parts, part_prior) in enumerate(sets):
         on = parts[labels]
@@ -155,7 +163,7 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
                                    prior=cost + part_prior, source=f"snap:{c.kind}"))
         # The network's own joint stays in the running where no candidate of its type is near
         # it (a line of the other type may be: a slide along a door's edge direction).
-        if k == 0 and not any(c.motion.type == motion.type for _, c in
+        if k == 0 and true_parts is None and not any(c.motion.type == motion.type for _, c in
                               ranked_candidates(cands, motion, type_probability, SNAP_TOLERANCE_DEG)):
             hyps.append(Hypothesis(parts.copy(), motion.canonical(), pose, 0.0, prior=1.0, source="network"))
     if mode == "snap":
@@ -164,19 +172,26 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
         hyps = [raw]
     targets = Targets.from_inputs(image, object_mask, part_mask)
     gain = MAGNITUDE_GAIN["silhouette" if targets.part is None else masks_from]
-    return _render_and_compare(points, labels, hyps, pose, targets, gain)
+    hyps = _render_and_compare(points, labels, hyps, true_pose or pose, targets, gain,
+                               fixed_camera=true_pose is not None)
+    if critic is not None and image is not None:
+        hyps = critic_rank(critic, image, points, labels, hyps)
+    return _kept(hyps)
 
 
-def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets, gain: float) -> list:
+def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets, gain: float,
+                        fixed_camera: bool = False) -> list:
     """Every hypothesis screened by a magnitude sweep at the network's camera (framed to the
     target's size), the finalists searched over camera and magnitude from there, the best
     polished; ranked by render score minus the weighted prior. Each search starts from the
     network's camera: a camera fitted to one hypothesis is biased against the others."""
     scenes = {}
+    distance = pose.distance if fixed_camera else None
 
     def scene_of(h):
         if id(h) not in scenes:
-            scenes[id(h)] = ArticulatedScene(points, h.moving_parts[labels], h.motion, targets)
+            scenes[id(h)] = ArticulatedScene(points, h.moving_parts[labels], h.motion, targets,
+                                             distance=distance)
         return scenes[id(h)]
     for h in hyps:
         sc = scene_of(h)
@@ -192,7 +207,7 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
     for rank, h in enumerate(finalists):
         evals = FINAL_EVALS + (POLISH_EVALS if rank == 0 else 0)
         sc = scene_of(h)
-        v, s = refine_view(sc, h.extra["view"], max_evals=evals)
+        v, s = refine_view(sc, h.extra["view"], camera=not fixed_camera, max_evals=evals)
         # The magnitude again at that camera: a sweep (the search only steps locally), then steps.
         values = np.append(default_magnitudes(h.motion.type, h.extra["network_magnitude"]), v.magnitude)
         v, s, _ = magnitude_sweep(sc, v, values)
@@ -212,7 +227,7 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
         v = h.extra["view"]
         h.motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, v.magnitude).canonical()
         h.pose = scene_of(h).pose(v)
-    return _kept(hyps)
+    return hyps
 
 
 def _kept(hyps: list) -> list:
@@ -228,3 +243,53 @@ def _kept(hyps: list) -> list:
         if len(out) == HYPOTHESES_KEPT:
             break
     return out
+
+
+# ---- the critic's ranking ------------------------------------------------------------------
+# Magnitudes the critic tries per hypothesis besides the one render-and-compare found and the
+# network's (radians; normalized units).
+CRITIC_MAGNITUDES = {REVOLUTE: np.radians([15.0, 35.0, 60.0, 90.0, 120.0]),
+                     "prismatic": np.array([0.06, 0.15, 0.3, 0.5])}
+CRITIC_RENDER_WEIGHT = 0.0   # critic logit + this times the mask score
+CRITIC_PRIOR_WEIGHT = 0.0    # ... less this times the disagreement with the network
+
+
+def critic_rank(critic, image, points, labels, hyps: list) -> list:
+    """``hyps`` (render-and-compare's, each with its ``pose``) re-ranked by the joint critic.
+
+    Every hypothesis is drawn at the camera of the best render-and-compare hypothesis (the
+    camera belongs to the photo, not to a hypothesis) at a few magnitudes; its score is the
+    critic's best logit over them, and that magnitude is kept. ``extra["critic"]`` holds it."""
+    from .hypothesis_view import draw_hypothesis, photo_view, rest_buffers
+    if not hyps:
+        return hyps
+    camera = hyps[0].pose
+    photo = photo_view(image, critic.config.size)
+    views, owner, mags = [], [], []
+    for k, h in enumerate(hyps):
+        mov = h.moving_parts[labels]
+        if not mov.any():
+            continue
+        rest = rest_buffers(points, mov, camera, critic.config.size)
+        values = np.unique(np.concatenate([[h.motion.magnitude, h.extra.get("network_magnitude", h.motion.magnitude)],
+                                           CRITIC_MAGNITUDES[h.motion.type]]))
+        for m in values:
+            mm = abs(float(m))
+            motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, mm)
+            views.append(draw_hypothesis(points, mov, motion, camera, critic.config.size, rest=rest))
+            owner.append(k)
+            mags.append(mm)
+    scores = critic.score(photo, np.stack(views))
+    owner, mags = np.asarray(owner), np.asarray(mags)
+    for k, h in enumerate(hyps):
+        sel = np.flatnonzero(owner == k)
+        if not len(sel):
+            h.score = -np.inf
+            continue
+        best = sel[int(np.argmax(scores[sel]))]
+        h.extra["critic"] = float(scores[best])
+        h.motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, float(mags[best])).canonical()
+        h.pose = camera
+        h.score = h.extra["critic"] + CRITIC_RENDER_WEIGHT * (h.render_score or 0.0) - CRITIC_PRIOR_WEIGHT * h.prior
+    hyps.sort(key=lambda h: -h.score)
+    return hyps

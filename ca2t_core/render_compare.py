@@ -189,10 +189,11 @@ class View:
 class ArticulatedScene:
     """Rest-state points (N, 3) normalized, a ``moving`` (N,) bool mask and a joint ``motion``
     (its magnitude is the search's): renders and scores views against ``targets``. At most
-    ``max_points`` of the points are rendered."""
+    ``max_points`` of the points are rendered. ``distance``: the camera distance when it is known
+    (then a view's ``margin`` is ignored)."""
 
     def __init__(self, points, moving, motion: MotionParams, targets: Targets, size: int = RENDER_SIZE,
-                 max_points: int = SCENE_POINTS):
+                 max_points: int = SCENE_POINTS, distance: float = None):
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         stride = max(1, len(points) // max_points)
         self.points = points[::stride]
@@ -202,6 +203,7 @@ class ArticulatedScene:
         self.size = size
         self.evaluations = 0
         self._cache = None
+        self.distance = distance   # a known camera distance (the true camera's) instead of the framing
 
     def articulated(self, magnitude: float) -> np.ndarray:
         """(N, 3) the points at ``magnitude`` (the last one asked for is kept: a camera search
@@ -220,8 +222,8 @@ class ArticulatedScene:
             radius = self._cache[2]
         else:
             radius = float(np.linalg.norm(articulated, axis=1).max())
-        return CameraPose(view.azimuth, view.elevation, view.inplane, view.fov,
-                          fit_distance(radius, view.fov, view.margin))
+        distance = self.distance if self.distance is not None else fit_distance(radius, view.fov, view.margin)
+        return CameraPose(view.azimuth, view.elevation, view.inplane, view.fov, distance)
 
     def score(self, view: View) -> float:
         self.evaluations += 1

@@ -74,7 +74,7 @@ def candidate_cost(candidate: JointCandidate, predicted: MotionParams, type_prob
     if m.type == REVOLUTE:
         if predicted.type == REVOLUTE:
             cost += origin_weight * line_distance(predicted.origin, m.origin, m.axis) / ORIGIN_SCALE
-        cost += CONTACT_WEIGHT * (1.0 - candidate.contact) if candidate.kind == "edge" else CENTRE_COST
+        cost += CONTACT_WEIGHT * (1.0 - candidate.contact) if candidate.kind in ("edge", "slab") else CENTRE_COST
     return cost
 
 

@@ -244,7 +244,7 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
     seen = []
 
-    def recording(points, labels, hyps, pose, targets, gain):
+    def recording(points, labels, hyps, pose, targets, gain, fixed_camera=False):
         seen.append((targets, gain))
         return hyps
     monkeypatch.setattr(R, "_render_and_compare", recording)

@@ -46,6 +46,8 @@ COLUMNS = [("pose_acc30", "Pose", "%"), ("type_acc", "Type", "%"), ("axis_err_de
            ("seg_acc", "Seg", "%"), ("chamfer", "Chamf", ""), ("f1_01", "F1@0.1", "%"), ("n", "n", "")]
 HIGHER_IS_BETTER = {"pose_acc30", "type_acc", "seg_acc", "f1_01", "part_acc"}
 GREY = 128  # the flat image of --image-ablation grey
+ORACLES = ("camera", "masks", "part")
+SUCCESS_KEYS = ("success", "success_top3", "success_top10", "candidate_recall")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -73,6 +75,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--refine-masks", choices=("model", "labels"), default="model",
                    help="what render-and-compare scores against: the model's 2D masks (as in use) or "
                    "the renderer's label masks (samples/<id>_mask.png: what perfect mask heads would give)")
+    p.add_argument("--oracle", action="append", default=[], choices=ORACLES,
+                   help="give refinement a true input (repeatable): camera (the true camera, fov and "
+                   "distance; no camera search), masks (the renderer's label masks, as --refine-masks "
+                   "labels), part (the true moving parts, the only part set tried)")
+    p.add_argument("--critic", default=None, metavar="PATH|none",
+                   help="joint-critic weights that rank the hypotheses (default: the shipped ones; "
+                   "none: the mask score ranks, as before the critic)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: the cores, at most 4)")
 
@@ -83,7 +92,8 @@ def run(args) -> int:
     from .predictor import Predictor
     ids, missing = present_samples(args.data, args.split, "val", "ca2t evaluate")
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
-    predictor = Predictor(args.checkpoint, device=args.device)
+    critic = False if (args.critic or "").lower() == "none" else args.critic
+    predictor = Predictor(args.checkpoint, device=args.device, critic=critic)
     if args.max_samples and len(ids) > args.max_samples:
         ids = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, args.max_samples).round().astype(int)]
     # Images go through the Predictor's own loading (the path a user's photo takes): no cache.
@@ -99,11 +109,13 @@ def run(args) -> int:
     table, qualitative = evaluate(data, predictor, seed=args.seed, progress=not args.no_progress,
                                   keep=8 if args.grid else 0, grey=args.image_ablation == "grey",
                                   refine=mode, batch_size=args.batch_size, camera_noise=args.camera_noise,
-                                  label_masks=args.refine_masks == "labels")
+                                  label_masks=args.refine_masks == "labels" or "masks" in args.oracle,
+                                  oracles=tuple(args.oracle))
     seconds = time.perf_counter() - start
     table["settings"] = {"refine": mode, "image_ablation": args.image_ablation, "split": args.split,
                          "checkpoint": str(predictor.path), "camera_noise_deg": args.camera_noise,
-                         "refine_masks": args.refine_masks,
+                         "refine_masks": args.refine_masks, "oracle": sorted(set(args.oracle)),
+                         "critic": None if mode != "full" or predictor.critic is None else str(predictor.critic.path),
                          "missing_samples": len(missing), "seconds": round(seconds, 2),
                          "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
                          "threads": torch.get_num_threads()}
@@ -113,6 +125,10 @@ def run(args) -> int:
     if table["ca2t"].get("object_mask_iou") is not None:
         print(f"2D mask heads (IoU at 64 px with the label masks): object {table['ca2t']['object_mask_iou']:.3f}, "
               f"moving part {table['ca2t']['part_mask_iou']:.3f}")
+    row = table["ca2t"]
+    print("success@1 / @3 / @10: " + " / ".join(f"{100 * row[k]:.1f}%" for k in SUCCESS_KEYS[:3])
+          + f"; candidate recall {100 * row['candidate_recall']:.1f}%"
+          + "".join(f"; {m} success {100 * table[m]['success']:.1f}%" for m in METHODS[1:]))
     if args.grid:
         draw_grid(qualitative, args.grid)
         print(f"qualitative grid: {args.grid}")
@@ -124,20 +140,21 @@ def run(args) -> int:
 
 def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 0, grey: bool = False,
              refine: str = "raw", batch_size: int = 32, camera_noise: float = None,
-             label_masks: bool = False):
+             label_masks: bool = False, oracles: tuple = ()):
     """Score CA2T-Net (``predictor``) and the baselines on every sample of ``data``.
 
     ``grey``: every image replaced by flat grey; ``refine``: the Predictor's refinement mode
     (raw / snap / full); ``camera_noise`` (degrees): the pixel-aligned features read the photo
     with the true camera plus that much angle noise (None: the predicted camera, as in use);
-    ``label_masks``: render-and-compare scores against the samples' label masks, not the model's.
+    ``label_masks``: render-and-compare scores against the samples' label masks, not the model's;
+    ``oracles``: "camera" / "part" give refinement the true camera / moving parts.
     Returns ``{method: aggregate row}`` and up to ``keep`` qualitative
     records (evenly spaced samples) for :func:`draw_grid`.
     """
     from tqdm import tqdm
     from ..camera import CameraPose, rotation_errors_deg
     from ..dataset import choose, load_image, read_label_mask
-    from ..metrics import aggregate, axis_error_deg, score_sample
+    from ..metrics import aggregate, axis_error_deg, is_success, score_sample
     from ..motion import MotionParams
     from .baselines import FreqMot, RandMot
     from .predictor import REFINE_POINTS
@@ -148,6 +165,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     cfg = predictor.config
     results = {m: [] for m in METHODS}
     parts_right = {m: [] for m in METHODS}
+    successes = {m: [] for m in METHODS}       # per sample: success of the first 1, 3, 10 answers
+    recall = []
     mask_ious = {"object": [], "part": []}   # the model's 2D heads against the label masks
     keep_at = set(np.linspace(0, len(data) - 1, keep).round().astype(int).tolist()) if keep else set()
     qualitative = []
@@ -186,11 +205,15 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
             labels = read_label_mask(data.root, data.ids[i]) if (pp.object_mask is not None or label_masks) else None
             if pp.object_mask is not None and labels is not None and not grey:
                 _score_masks(mask_ious, pp, labels)
+            hyps = None
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), REFINE_POINTS)
                 masks = _label_masks(labels, data.root, data.ids[i]) if label_masks else (None, None)
-                pp, moving, _ = predictor.refine_points(image, pp, obj.seg_points[r], obj.seg_labels[r],
-                                                        mean, moving, refine, *masks)
+                pp, moving, hyps = predictor.refine_points(
+                    image, pp, obj.seg_points[r], obj.seg_labels[r], mean, moving, refine, *masks,
+                    true_pose=CameraPose.from_dict(meta["pose"]) if "camera" in oracles else None,
+                    true_parts=data.moving_links[i] if "part" in oracles else None)
+            recall.append(_candidate_recalled(obj, data.moving_links[i], gt, np.random.default_rng([seed, i, 7])))
             seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
             seg_pts, seg_lab = obj.seg_points[seg], obj.seg_labels[seg]
             gt_moving = data.moving_links[i][seg_lab]
@@ -203,6 +226,9 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 err = float(rotation_errors_deg(angles, data.angles[i])[0])
                 results[name].append(score_sample(err, motion, gt, seg_pts, mov[seg_lab], gt_moving))
                 parts_right[name].append(bool(np.array_equal(np.asarray(mov, bool), data.moving_links[i])))
+                answers = [(h.moving_parts, h.motion) for h in hyps] if (name == "ca2t" and hyps) else [(mov, motion)]
+                hits = [is_success(a_mov, data.moving_links[i], a_mot, gt) for a_mov, a_mot in answers[:10]]
+                successes[name].append([any(hits[:1]), any(hits[:3]), any(hits[:10])])
             if i in keep_at:
                 qualitative.append({"image": image, "pose": CameraPose.from_dict(meta["pose"]),
                                     "points": seg_pts, "gt_moving": gt_moving, "gt": gt,
@@ -216,10 +242,30 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
         axes = axis_error_deg([x.pred.axis for x in r], [x.pred.magnitude for x in r],
                               [x.gt.axis for x in r], [x.gt.magnitude for x in r]) if r else []
         row["axis_median_deg"] = float(np.median(axes)) if len(axes) else float("nan")
+        hits = np.asarray(successes[m], dtype=np.float64).reshape(-1, 3)
+        for j, key in enumerate(SUCCESS_KEYS[:3]):
+            row[key] = float(hits[:, j].mean()) if len(hits) else float("nan")
+        row["candidate_recall"] = float(np.mean(recall)) if recall else float("nan")
         table[m] = row
     for k, v in mask_ious.items():   # mean IoU at 64 px of the heads' masks thresholded at 0.5
         table["ca2t"][f"{k}_mask_iou"] = float(np.mean(v)) if v else None
     return table, qualitative
+
+
+def _candidate_recalled(obj, gt_moving, gt, rng) -> bool:
+    """With the true moving links ``gt_moving`` (L,) bool given, is the true joint ``gt`` among
+    the unblocked geometric candidates of the part (``metrics.joint_matches`` at the recall
+    tolerances)? On :data:`REFINE_POINTS` of the object's points, as refinement sees it."""
+    from ..dataset import choose
+    from ..joint_candidates import joint_candidates
+    from ..metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
+    from .predictor import REFINE_POINTS
+    r = choose(rng, len(obj.seg_points), REFINE_POINTS)
+    pts, on = obj.seg_points[r].astype(np.float64), np.asarray(gt_moving, bool)[obj.seg_labels[r]]
+    if not on.any() or on.all():
+        return False
+    return any(not c.blocked and joint_matches(c.motion, gt, RECALL_AXIS_DEG, RECALL_ORIGIN)
+               for c in joint_candidates(pts[on], pts[~on]))
 
 
 def _label_masks(labels, root, sid: str):

@@ -118,7 +118,7 @@ class Predictor:
     and ``threshold`` (default config.movable_threshold = 0.5) as in the paper's inference."""
 
     def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int = None,
-                 threshold: float = None, refine="full"):
+                 threshold: float = None, refine="full", critic=None):
         import torch
         from ..config import Config
         from .network import CA2TNet
@@ -139,6 +139,21 @@ class Predictor:
         self.points_per_part = int(points_per_part or self.config.part_points)
         self.threshold = float(self.config.movable_threshold if threshold is None else threshold)
         self.refine_mode = refine_mode_of(refine)
+        self._critic_spec = critic
+        self._critic = None
+
+    @property
+    def critic(self):
+        """The joint critic that ranks render-and-compare's hypotheses (``model.critic``), loaded
+        on first use: ``critic`` None (the shipped weights where they are installed, else none),
+        False (none: the mask score ranks), or a path."""
+        if self._critic is None and self._critic_spec is not False:
+            from .critic import DEFAULT_CRITIC_WEIGHTS, Critic
+            if self._critic_spec is None and not DEFAULT_CRITIC_WEIGHTS.is_file():
+                self._critic_spec = False
+                return None
+            self._critic = Critic.load(self._critic_spec)
+        return self._critic
 
     # ---- the network on normalized points ----------------------------------------------------
     def predict_points(self, image, shape_points, shape_labels, query_points, query_labels) -> PointPrediction:
@@ -284,13 +299,14 @@ class Predictor:
 
     # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refine) ------
     def refine_points(self, image, pp: PointPrediction, points, labels, part_probabilities, moving,
-                      mode=None, object_mask=None, part_mask=None):
+                      mode=None, object_mask=None, part_mask=None, true_pose=None, true_parts=None):
         """The network's answer ``pp`` / ``moving`` (P,) refined on the rest-state ``points``
         (N, 3, normalized) with part ids ``labels`` (N,): returns (PointPrediction of the best
         hypothesis, its moving parts (P,) bool, the ranked hypotheses). ``mode`` "raw" returns
         the input unchanged (one hypothesis). Masks: (H, W) [0, 1] maps of the network input
         image, else the network's own (``pp.object_mask`` / ``pp.part_mask``) where it has
-        them, else a foreground estimate from the photo."""
+        them, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
+        oracle camera and moving parts of ``ca2t evaluate --oracle`` (see ``refine.refine``)."""
         from ..dataset import load_image
         from ..refine import refine as refine_hypotheses
         mode = self.refine_mode if mode is None else refine_mode_of(mode)
@@ -299,7 +315,9 @@ class Predictor:
         part_mask = getattr(pp, "part_mask", None) if part_mask is None else part_mask
         img = load_image(image, self.config.resolution) if mode == "full" else None
         hyps = refine_hypotheses(points, labels, part_probabilities, moving, pp.motion, pp.type_probability,
-                                 self.pose_of(pp.angles), img, object_mask, part_mask, mode, masks_from)
+                                 self.pose_of(pp.angles), img, object_mask, part_mask, mode, masks_from,
+                                 critic=self.critic if mode == "full" else None, true_pose=true_pose,
+                                 true_parts=true_parts)
         best = hyps[0]
         out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability)
         return out, best.moving_parts.copy(), hyps

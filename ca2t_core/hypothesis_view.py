@@ -1,0 +1,85 @@
+"""A hypothesis drawn at its camera: what the joint critic compares with the photo.
+
+One hypothesis is a set of moving points, a joint and its magnitude, seen by a camera. The
+critic (``ca2t_core.model.critic``) reads the photo stacked with these maps of the hypothesis,
+all at :data:`VIEW_SIZE` px in the coordinates of the square network input image:
+
+    0 moving    the moving part, visible, where the hypothesis puts it
+    1 static    the rest of the object, visible
+    2 depth     nearness of the visible surface: 1 + (camera distance - depth), 0 off the object
+    3 rest      the moving part, visible, at rest (where it was: the photo shows the opening there)
+
+Drawn by point splatting with a z-buffer through :meth:`CameraPose.project` (the frame and
+in-plane sign of the dataset), as ``render_compare`` draws its masks; no Blender. About 0.5 ms
+per hypothesis at 64 px for 4096 points.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import CameraPose
+from .motion import MotionParams, apply_motion
+
+__all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "draw_hypothesis", "photo_view"]
+
+VIEW_SIZE = 64
+VIEW_CHANNELS = ("moving", "static", "depth", "rest")
+SPLAT = 1          # a (SPLAT + 1)^2 pixel square per point at VIEW_SIZE
+
+
+def _zbuffer(points, moving, pose: CameraPose, size: int):
+    """(size, size) int8 labels (0 off, 1 static, 2 moving) and (size, size) float32 depth of
+    the nearest splatted point."""
+    uv, depth = pose.project(points, size, size)
+    ok = np.isfinite(uv).all(1) & (depth > 0)
+    pad = SPLAT + 1
+    wide = size + 2 * pad
+    x = np.clip(np.floor(uv[ok, 0] - 0.5 * SPLAT), -pad, size + pad - 1 - SPLAT).astype(np.int64)
+    y = np.clip(np.floor(uv[ok, 1] - 0.5 * SPLAT), -pad, size + pad - 1 - SPLAT).astype(np.int64)
+    d = depth[ok].astype(np.float32)
+    order = np.argsort(-d, kind="stable")          # far first: nearer points overwrite
+    base = ((y + pad) * wide + (x + pad))[order]
+    value = np.where(np.asarray(moving, bool)[ok], 2, 1).astype(np.int8)[order]
+    r = np.arange(SPLAT + 1)
+    offsets = (r[:, None] * wide + r[None, :]).ravel()
+    idx = (base[:, None] + offsets[None]).ravel()
+    label = np.zeros(wide * wide, np.int8)
+    near = np.zeros(wide * wide, np.float32)
+    label[idx] = np.repeat(value, len(offsets))
+    near[idx] = np.repeat(d[order], len(offsets))
+    crop = (slice(pad, pad + size), slice(pad, pad + size))
+    return label.reshape(wide, wide)[crop], near.reshape(wide, wide)[crop]
+
+
+def draw_hypothesis(points, moving, motion: MotionParams, pose: CameraPose, size: int = VIEW_SIZE,
+                    rest: tuple = None) -> np.ndarray:
+    """(4, size, size) float32 maps (:data:`VIEW_CHANNELS`) of rest-state ``points`` (N, 3,
+    normalized) whose ``moving`` (N,) bool points follow ``motion`` (its magnitude), seen by
+    ``pose``. ``rest``: the (labels, depth) of :func:`_zbuffer` for the rest state at this pose
+    when the caller has it (several magnitudes of one joint share it)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    mov = np.asarray(moving, bool).reshape(-1)
+    art = pts.copy()
+    if mov.any():
+        art[mov] = apply_motion(pts[mov], motion)
+    label, depth = _zbuffer(art, mov, pose, size)
+    rest_label = (rest if rest is not None else _zbuffer(pts, mov, pose, size))[0]
+    out = np.zeros((4, size, size), np.float32)
+    out[0] = label == 2
+    out[1] = label == 1
+    out[2] = np.where(label > 0, 1.0 + (pose.distance - depth), 0.0)
+    out[3] = rest_label == 2
+    return out
+
+
+def rest_buffers(points, moving, pose: CameraPose, size: int = VIEW_SIZE) -> tuple:
+    """The rest state's (labels, depth) at ``pose``, for :func:`draw_hypothesis` ``rest``."""
+    return _zbuffer(np.asarray(points, dtype=np.float64).reshape(-1, 3), moving, pose, size)
+
+
+def photo_view(image, size: int = VIEW_SIZE) -> np.ndarray:
+    """(3, size, size) float32 in [0, 1]: the (H, W, 3) uint8 square network input image,
+    area-averaged to ``size``."""
+    from .render_compare import downsample
+    img = np.asarray(image, dtype=np.float32)[..., :3] / 255.0
+    return np.stack([downsample(img[..., c], size) for c in range(3)])
