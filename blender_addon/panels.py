@@ -88,11 +88,14 @@ class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
 
 
 class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
-    """The hypotheses refinement ranked, each with its score; the shown one is marked."""
+    """The hypotheses refinement ranked (by the joint critic where it is installed), each with
+    its score; the shown one is marked, Next Hypothesis walks them in this order."""
 
     bl_label = "Hypotheses"
 
     def draw(self, context):
+        from ca2t_core.refine import hypothesis_label, hypothesis_score_text
+
         from . import hypotheses
         body = apply.result_body(context.active_object)
         hyps, active = hypotheses.stored(body)
@@ -105,11 +108,11 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
             row = col.row(align=True)
             row.enabled = i in ok
             op = row.operator("object.ca2t_next_hypothesis",
-                              text=f"{i + 1}. {h['motion']['type']} ({h.get('source', '?')})",
+                              text=f"{i + 1}. {hypothesis_label(h)}",
                               icon="RADIOBUT_ON" if i == active else "RADIOBUT_OFF",
                               depress=i == active, emboss=False)
             op.index = i
-            row.label(text=f"score {h['score']:.3f}")
+            row.label(text=hypothesis_score_text(h))
         self.layout.operator("object.ca2t_next_hypothesis", icon="FORWARD").index = -1
 
 

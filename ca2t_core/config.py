@@ -27,7 +27,9 @@ class Config:
     min_part_area: float = 0.05              # moving part >= 5% of the surface area (paper filter)
     # Share of rendered images whose moving part gets another joint its geometry allows
     # (``joint_options``): the same mesh is seen with different joints, so only the image tells.
-    joint_swap_share: float = 0.5
+    # 0 by default, so a real PartNet-Mobility download or any object folder is rendered with
+    # its own authored joints; the training recipe (README) passes ``--joint-swap 0.5``.
+    joint_swap_share: float = 0.0
 
     # ---- pose bins (paper Sec. 3.1, after PoseFromShape) -------------------------------------
     azimuth_bins: int = 24              # over the full circle

@@ -9,6 +9,11 @@ all at :data:`VIEW_SIZE` px in the coordinates of the square network input image
     2 depth     nearness of the visible surface: 1 + (camera distance - depth), 0 off the object
     3 rest      the moving part, visible, at rest (where it was: the photo shows the opening there)
 
+Photo and drawings are cropped to one square :class:`Window` around the object as the camera
+sees it at rest (:func:`object_window`, a margin around its projected box): the critic sees
+the object at about the same size whether the photo frames it tightly or from afar, and a
+window is the photo's, shared by every hypothesis of it.
+
 Drawn by point splatting with a z-buffer through :meth:`CameraPose.project` (the frame and
 in-plane sign of the dataset), as ``render_compare`` draws its masks; no Blender. About 0.5 ms
 per hypothesis at 64 px for 4096 points.
@@ -17,20 +22,48 @@ from __future__ import annotations
 
 import numpy as np
 
+from dataclasses import dataclass
+
 from .camera import CameraPose
 from .motion import MotionParams, apply_motion
 
-__all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "draw_hypothesis", "photo_view"]
+__all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "Window", "object_window", "draw_hypothesis", "photo_view",
+           "rest_buffers"]
 
 VIEW_SIZE = 64
 VIEW_CHANNELS = ("moving", "static", "depth", "rest")
 SPLAT = 1          # a (SPLAT + 1)^2 pixel square per point at VIEW_SIZE
+WINDOW_MARGIN = 1.35          # the window's side over the object's projected box (parts open out of it)
+WINDOW_SIDE = (0.3, 1.2)      # ... in units of the photo's side: at most 3.3x zoom, a little past the frame
 
 
-def _zbuffer(points, moving, pose: CameraPose, size: int):
+@dataclass(frozen=True)
+class Window:
+    """A square of the photo: top-left corner ``(u0, v0)`` and ``side``, in units of the photo's
+    side (0..1 covers it; x right, y down)."""
+
+    u0: float = 0.0
+    v0: float = 0.0
+    side: float = 1.0
+
+
+def object_window(points, pose: CameraPose) -> Window:
+    """The :class:`Window` around (N, 3) rest-state points seen by ``pose``."""
+    uv, depth = pose.project(np.asarray(points, dtype=np.float64).reshape(-1, 3), 1, 1)
+    uv = uv[np.isfinite(uv).all(1) & (depth > 0)]
+    if len(uv) == 0:
+        return Window()
+    lo, hi = uv.min(0), uv.max(0)
+    side = float(np.clip(WINDOW_MARGIN * (hi - lo).max(), *WINDOW_SIDE))
+    c = 0.5 * (lo + hi)
+    return Window(float(c[0] - side / 2), float(c[1] - side / 2), side)
+
+
+def _zbuffer(points, moving, pose: CameraPose, size: int, window: Window = Window()):
     """(size, size) int8 labels (0 off, 1 static, 2 moving) and (size, size) float32 depth of
-    the nearest splatted point."""
-    uv, depth = pose.project(points, size, size)
+    the nearest splatted point, in ``window``."""
+    uv, depth = pose.project(points, 1, 1)
+    uv = (uv - np.array([window.u0, window.v0])) * (size / window.side)
     ok = np.isfinite(uv).all(1) & (depth > 0)
     pad = SPLAT + 1
     wide = size + 2 * pad
@@ -52,18 +85,18 @@ def _zbuffer(points, moving, pose: CameraPose, size: int):
 
 
 def draw_hypothesis(points, moving, motion: MotionParams, pose: CameraPose, size: int = VIEW_SIZE,
-                    rest: tuple = None) -> np.ndarray:
+                    rest: tuple = None, window: Window = Window()) -> np.ndarray:
     """(4, size, size) float32 maps (:data:`VIEW_CHANNELS`) of rest-state ``points`` (N, 3,
     normalized) whose ``moving`` (N,) bool points follow ``motion`` (its magnitude), seen by
-    ``pose``. ``rest``: the (labels, depth) of :func:`_zbuffer` for the rest state at this pose
+    ``pose`` in ``window`` of its image. ``rest``: :func:`rest_buffers` at this pose and window
     when the caller has it (several magnitudes of one joint share it)."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     mov = np.asarray(moving, bool).reshape(-1)
     art = pts.copy()
     if mov.any():
         art[mov] = apply_motion(pts[mov], motion)
-    label, depth = _zbuffer(art, mov, pose, size)
-    rest_label = (rest if rest is not None else _zbuffer(pts, mov, pose, size))[0]
+    label, depth = _zbuffer(art, mov, pose, size, window)
+    rest_label = (rest if rest is not None else _zbuffer(pts, mov, pose, size, window))[0]
     out = np.zeros((4, size, size), np.float32)
     out[0] = label == 2
     out[1] = label == 1
@@ -72,14 +105,23 @@ def draw_hypothesis(points, moving, motion: MotionParams, pose: CameraPose, size
     return out
 
 
-def rest_buffers(points, moving, pose: CameraPose, size: int = VIEW_SIZE) -> tuple:
+def rest_buffers(points, moving, pose: CameraPose, size: int = VIEW_SIZE, window: Window = Window()) -> tuple:
     """The rest state's (labels, depth) at ``pose``, for :func:`draw_hypothesis` ``rest``."""
-    return _zbuffer(np.asarray(points, dtype=np.float64).reshape(-1, 3), moving, pose, size)
+    return _zbuffer(np.asarray(points, dtype=np.float64).reshape(-1, 3), moving, pose, size, window)
 
 
-def photo_view(image, size: int = VIEW_SIZE) -> np.ndarray:
-    """(3, size, size) float32 in [0, 1]: the (H, W, 3) uint8 square network input image,
-    area-averaged to ``size``."""
-    from .render_compare import downsample
-    img = np.asarray(image, dtype=np.float32)[..., :3] / 255.0
-    return np.stack([downsample(img[..., c], size) for c in range(3)])
+def photo_view(image, size: int = VIEW_SIZE, window: Window = Window()) -> np.ndarray:
+    """(3, size, size) float32 in [0, 1]: ``window`` of the (H, W, 3) uint8 square network input
+    image, resampled (bilinear; black past the photo's border) to ``size``."""
+    from PIL import Image
+    img = Image.fromarray(np.asarray(image, dtype=np.uint8)[..., :3])
+    w, h = img.size
+    box = (window.u0 * w, window.v0 * h, (window.u0 + window.side) * w, (window.v0 + window.side) * h)
+    if window == Window():
+        out = img.resize((size, size), Image.BOX)
+    else:
+        r = max(1, int(round(size / window.side)))      # the photo's side at the window's scale
+        small = img.resize((r, r), Image.BOX) if r < w else img
+        f = small.size[0] / w
+        out = small.transform((size, size), Image.EXTENT, tuple(b * f for b in box), Image.BILINEAR)
+    return np.transpose(np.asarray(out, dtype=np.float32) / 255.0, (2, 0, 1)).copy()

@@ -34,10 +34,11 @@ GRID_PAD = 0.6               # grid margin around the object, normalized units (
 FRAME_ALIGNED_SLACK = 1.3    # keep the frame-aligned box unless the PCA box is this much smaller
 PENETRATION_FRACTIONS = (0.25, 0.5, 0.75, 1.0)  # shares of the magnitude at which the part is tested
 PENETRATION_LIMIT = 0.08     # a candidate driving more than this share of points into the body is dropped
-# ... for a slide (tested against the body's own cells): on 300 held-out procedural images (true
-# magnitudes) 0.2 keeps 98.7% of the true slides (0.08 kept 84%) and still blocks 28% of the
+# ... for a slide (tested against the body's own cells, sliding along a surface allowed): on 300
+# held-out procedural images (generator seed 424242, true magnitudes) 0.15 keeps 98.7% of the
+# true slides (0.08: 91.7%; the proximity test of before kept 84%) and still blocks 25% of the
 # reversed ones; the critic sorts out the rest.
-SLIDE_PENETRATION_LIMIT = 0.2
+SLIDE_PENETRATION_LIMIT = 0.15
 SMALL_PART = 0.18            # parts whose largest side is under this (normalized) are buttons, knobs:
                              # a slide may press them into their housing (joint_options.SMALL_RATIO)
 PLANE_BIN = 0.01             # bin (normalized units) of the histogram that finds a part's main face plane
@@ -109,6 +110,8 @@ class BodyGrid:
         shell = _dilate(self._occupancy(allp), 1)
         self.inside = ~_flood_from_border(~shell) & ~shell
         self.body = self._occupancy(body) if len(body) else np.zeros(self.shape, bool)
+        self.body_points = body
+        self._tree = None
         self.near_body = _dilate(self.body, 1)
 
     def _cells(self, points):
@@ -144,9 +147,29 @@ class BodyGrid:
         worst = 0.0
         for t in fractions:
             q = apply_motion(p, motion, t)
-            bad = (self.lookup(self.inside, q) & ~inside0) | (self.lookup(surface, q) & ~near0)
+            hit = self.lookup(surface, q) & ~near0
+            if motion.type == PRISMATIC and hit.any():
+                hit[hit] = ~self.along_surface(q[hit], motion.axis)
+            bad = (self.lookup(self.inside, q) & ~inside0) | hit
             worst = max(worst, float(bad.mean()))
         return worst
+
+    def along_surface(self, points, direction) -> np.ndarray:
+        """(N,) bool: the body's surface near each of (N, 3) ``points`` (its points within a cell)
+        is parallel to ``direction`` (normal at over 60 degrees to it): a slide there runs along
+        the surface, as a sash along its frame or over the pane beside it, and crosses nothing."""
+        from scipy.spatial import cKDTree
+        if self._tree is None:
+            self._tree = cKDTree(self.body_points)
+        out = np.zeros(len(points), bool)
+        d = np.asarray(direction, dtype=np.float64)
+        for k, nb in enumerate(self._tree.query_ball_point(points, self.h)):
+            if len(nb) < 4:
+                continue
+            q = self.body_points[nb]
+            _, _, vt = np.linalg.svd(q - q.mean(0), full_matrices=False)
+            out[k] = abs(vt[2] @ d) < 0.5
+        return out
 
 
 def _dilate(g: np.ndarray, steps: int) -> np.ndarray:
@@ -203,7 +226,7 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
     ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
     default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
-    direction (a flat part's coincident edges) are listed once. Returns 44 revolute + 6
+    direction (a flat part's coincident edges) are listed once. Returns 52 revolute + 6
     prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
     """
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
@@ -240,13 +263,14 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
 
 
 def slab_edge_lines(part_points, box: PartBox) -> list:
-    """The 4 edges of the part's main face plane, as (point, direction, half length) triples.
+    """The edges of the part's main face planes, as (point, direction, half length) triples.
 
-    The plane is the box axis' histogram bin (:data:`PLANE_BIN`) holding most points (a door's
-    front, where points are spread by area); its edges are the extents of the points within a
-    bin of it along the other two box axes. A handle, a lip or a frame of the part lies off that
-    plane, so these edges are the panel's own where the box's edges are not. Empty when no
-    plane holds :data:`PLANE_MIN_SHARE` of the points."""
+    A face plane is a histogram bin (:data:`PLANE_BIN`) along a box axis that holds at least
+    :data:`PLANE_MIN_SHARE` of the points (a door's front and back, where points are spread by
+    area); the axis is the one whose fullest bin holds most. Each such plane gives 4 edges: the
+    extents of the points within a bin of it along the other two box axes. A handle, a lip or a
+    frame of the part lies off those planes, so these edges are the panel's own where the box's
+    edges are not. Empty when no plane holds enough of the points."""
     p = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
     if len(p) < 20:
         return []
@@ -256,23 +280,21 @@ def slab_edge_lines(part_points, box: PartBox) -> list:
         x = local[:, k]
         n_bins = max(1, int(np.ceil((x.max() - x.min()) / PLANE_BIN)))
         counts, edges = np.histogram(x, bins=n_bins)
-        j = int(np.argmax(counts))
-        c = 0.5 * (edges[j] + edges[j + 1])
-        on = np.abs(x - c) <= PLANE_BIN
-        if best is None or on.sum() > best[2].sum():
-            best = (k, c, on)
-    k, c, on = best
-    if on.mean() < PLANE_MIN_SHARE:
-        return []
+        if best is None or counts.max() > best[1].max():
+            best = (k, counts, edges)
+    k, counts, edges = best
     i, j = [a for a in range(3) if a != k]
-    lo, hi = local[on].min(0), local[on].max(0)
     out = []
-    for along, across in ((i, j), (j, i)):
-        mid = 0.5 * (lo[along] + hi[along])
-        for end in (lo[across], hi[across]):
-            q = np.zeros(3)
-            q[k], q[along], q[across] = c, mid, end
-            out.append((box.center + q @ box.axes, box.axes[along].copy(), 0.5 * float(hi[along] - lo[along])))
+    for b in np.flatnonzero(counts >= PLANE_MIN_SHARE * len(p))[:2]:
+        c = 0.5 * (edges[b] + edges[b + 1])
+        on = np.abs(local[:, k] - c) <= PLANE_BIN
+        lo, hi = local[on].min(0), local[on].max(0)
+        for along, across in ((i, j), (j, i)):
+            mid = 0.5 * (lo[along] + hi[along])
+            for end in (lo[across], hi[across]):
+                q = np.zeros(3)
+                q[k], q[along], q[across] = c, mid, end
+                out.append((box.center + q @ box.axes, box.axes[along].copy(), 0.5 * float(hi[along] - lo[along])))
     return out
 
 

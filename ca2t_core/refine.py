@@ -32,7 +32,10 @@ from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_mo
 
 MODES = ("raw", "snap", "full")
 ALTERNATIVE_PARTS = 6         # single parts tried besides the network's moving set
-JOINTS_PER_PART = 12          # candidate lines per part set (both directions each), cheapest first
+# Candidate lines per part set (both directions each), cheapest first. With the true camera and
+# true masks (60 held-out images, generator seed 424242) 12 lines gave success 73%, 30 lines 85%
+# (with the prior at 0.005): the true line was often past the twelfth.
+JOINTS_PER_PART = 30
 # Lines this far (degrees, between the lines) from the network's axis are hypotheses of
 # render-and-compare: 90 admits every line of the part, since the network's axis is often the
 # wrong one of a part's allowed joints (a bottom hinge for a side hinge). Snapping alone (mode
@@ -42,7 +45,10 @@ FINALISTS = 5                 # hypotheses that get the full camera + magnitude 
 FINALIST_MARGIN = 0.3         # ... of those screened at most this far below the best
 HYPOTHESES_KEPT = 10          # the answer and its runners-up returned (the add-on stores them) ...
 HYPOTHESES_PER_PART_SET = 3   # ... at most this many of one set of moving parts
-PRIOR_WEIGHT = 0.03           # render score units per unit of network disagreement (snap cost, part)
+# Render score units per unit of network disagreement (snap cost, part), by what the masks are:
+# the model's own or the photo's estimate (0.03), or given from outside, where the render
+# decides (0.005; on the oracle rung above 0.0 gave 77%, 0.005 85%, 0.01 83%, 0.03 77%).
+PRIOR_WEIGHT = {"silhouette": 0.03, "model": 0.03, "given": 0.005}
 POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
 FINAL_EVALS = 40              # renders of each finalist's camera + magnitude search
 MAGNITUDE_EVALS = 10          # then of its magnitude alone at that camera
@@ -171,16 +177,16 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     if not hyps:
         hyps = [raw]
     targets = Targets.from_inputs(image, object_mask, part_mask)
-    gain = MAGNITUDE_GAIN["silhouette" if targets.part is None else masks_from]
-    hyps = _render_and_compare(points, labels, hyps, true_pose or pose, targets, gain,
-                               fixed_camera=true_pose is not None)
+    masks = "silhouette" if targets.part is None else masks_from
+    hyps = _render_and_compare(points, labels, hyps, true_pose or pose, targets, MAGNITUDE_GAIN[masks],
+                               fixed_camera=true_pose is not None, prior_weight=PRIOR_WEIGHT[masks])
     if critic is not None and image is not None:
         hyps = critic_rank(critic, image, points, labels, hyps)
     return _kept(hyps)
 
 
 def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets, gain: float,
-                        fixed_camera: bool = False) -> list:
+                        fixed_camera: bool = False, prior_weight: float = PRIOR_WEIGHT["model"]) -> list:
     """Every hypothesis screened by a magnitude sweep at the network's camera (framed to the
     target's size), the finalists searched over camera and magnitude from there, the best
     polished; ranked by render score minus the weighted prior. Each search starts from the
@@ -201,7 +207,7 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
         v, s, _ = magnitude_sweep(sc, start, default_magnitudes(h.motion.type, h.motion.magnitude),
                                   keep=h.motion.magnitude, gain=gain)
         h.extra["view"], h.render_score = v, s
-        h.score = s - PRIOR_WEIGHT * h.prior
+        h.score = s - prior_weight * h.prior
     hyps.sort(key=lambda h: -h.score)
     finalists = [h for h in hyps[:FINALISTS] if h.score >= hyps[0].score - FINALIST_MARGIN]
     for rank, h in enumerate(finalists):
@@ -221,7 +227,7 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
             if s - s_net < gain:
                 v, s = at_net, s_net
         h.extra["view"], h.render_score = v, s
-        h.score = h.render_score - PRIOR_WEIGHT * h.prior
+        h.score = h.render_score - prior_weight * h.prior
     hyps.sort(key=lambda h: -h.score)
     for h in hyps:
         v = h.extra["view"]
@@ -248,8 +254,11 @@ def _kept(hyps: list) -> list:
 # ---- the critic's ranking ------------------------------------------------------------------
 # Magnitudes the critic tries per hypothesis besides the one render-and-compare found and the
 # network's (radians; normalized units).
-CRITIC_MAGNITUDES = {REVOLUTE: np.radians([15.0, 35.0, 60.0, 90.0, 120.0]),
+CRITIC_MAGNITUDES = {REVOLUTE: np.radians([20.0, 45.0, 80.0, 115.0]),
                      "prismatic": np.array([0.06, 0.15, 0.3, 0.5])}
+# The critic checks render-and-compare's best this many (about 80 hypotheses an image; the true
+# one is among the best 40 by mask score in 85-90% of O-split val images, all of them: 93%).
+CRITIC_HYPOTHESES = 40
 CRITIC_RENDER_WEIGHT = 0.0   # critic logit + this times the mask score
 CRITIC_PRIOR_WEIGHT = 0.0    # ... less this times the disagreement with the network
 
@@ -257,26 +266,31 @@ CRITIC_PRIOR_WEIGHT = 0.0    # ... less this times the disagreement with the net
 def critic_rank(critic, image, points, labels, hyps: list) -> list:
     """``hyps`` (render-and-compare's, each with its ``pose``) re-ranked by the joint critic.
 
-    Every hypothesis is drawn at the camera of the best render-and-compare hypothesis (the
-    camera belongs to the photo, not to a hypothesis) at a few magnitudes; its score is the
-    critic's best logit over them, and that magnitude is kept. ``extra["critic"]`` holds it."""
-    from .hypothesis_view import draw_hypothesis, photo_view, rest_buffers
+    The best :data:`CRITIC_HYPOTHESES` are drawn at the camera of the best render-and-compare
+    hypothesis (the camera belongs to the photo, not to a hypothesis) at a few magnitudes; a
+    hypothesis' score is the critic's best logit over them (that magnitude is kept, in
+    ``extra["critic"]``) plus the weighted mask score less the weighted prior. The rest follow,
+    in render-and-compare's order."""
+    from .hypothesis_view import draw_hypothesis, object_window, photo_view, rest_buffers
     if not hyps:
         return hyps
     camera = hyps[0].pose
-    photo = photo_view(image, critic.config.size)
+    window = object_window(points, camera)
+    photo = photo_view(image, critic.config.size, window)
     views, owner, mags = [], [], []
+    checked, rest_of = hyps[:CRITIC_HYPOTHESES], hyps[CRITIC_HYPOTHESES:]
+    hyps = checked
     for k, h in enumerate(hyps):
         mov = h.moving_parts[labels]
         if not mov.any():
             continue
-        rest = rest_buffers(points, mov, camera, critic.config.size)
+        rest = rest_buffers(points, mov, camera, critic.config.size, window)
         values = np.unique(np.concatenate([[h.motion.magnitude, h.extra.get("network_magnitude", h.motion.magnitude)],
                                            CRITIC_MAGNITUDES[h.motion.type]]))
         for m in values:
             mm = abs(float(m))
             motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, mm)
-            views.append(draw_hypothesis(points, mov, motion, camera, critic.config.size, rest=rest))
+            views.append(draw_hypothesis(points, mov, motion, camera, critic.config.size, rest=rest, window=window))
             owner.append(k)
             mags.append(mm)
     scores = critic.score(photo, np.stack(views))
@@ -292,4 +306,29 @@ def critic_rank(critic, image, points, labels, hyps: list) -> list:
         h.pose = camera
         h.score = h.extra["critic"] + CRITIC_RENDER_WEIGHT * (h.render_score or 0.0) - CRITIC_PRIOR_WEIGHT * h.prior
     hyps.sort(key=lambda h: -h.score)
-    return hyps
+    return hyps + rest_of
+
+
+# ---- what the add-on shows ---------------------------------------------------------------------
+_KIND_LABELS = {"edge": "Hinge at an edge", "slab": "Hinge at the panel's edge", "centre": "Turn about its centre",
+                "attach": "Turn where it meets the body", "slide": "Slide"}
+
+
+def hypothesis_label(hypothesis: dict) -> str:
+    """A person's words for a stored hypothesis (``Hypothesis.to_dict``): "Hinge at an edge",
+    "Slide", "Turn about its centre", "Network's joint" ...; the critic's score, when it
+    ranked the hypotheses, is shown beside it by the panel."""
+    source = str(hypothesis.get("source", ""))
+    kind = source.split(":", 1)[1] if source.startswith("snap:") else None
+    motion_type = (hypothesis.get("motion") or {}).get("type")
+    if kind == "slide" or (kind is None and motion_type == "prismatic"):
+        return "Slide" if kind else "Slide (network's axis)"
+    if kind in _KIND_LABELS:
+        return _KIND_LABELS[kind]
+    return "Hinge (network's axis)" if motion_type == "revolute" else "Network's joint"
+
+
+def hypothesis_score_text(hypothesis: dict) -> str:
+    """"critic 2.31" when the critic ranked it, else "match 1.21" (the mask score)."""
+    c = hypothesis.get("critic_score")
+    return f"critic {c:.2f}" if c is not None else f"match {hypothesis.get('score', 0.0):.2f}"

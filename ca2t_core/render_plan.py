@@ -109,7 +109,8 @@ def add_render_arguments(p: argparse.ArgumentParser, required: bool = True) -> N
                    "environment light and bump-textured materials")
     p.add_argument("--joint-swap", type=float, default=cfg.joint_swap_share, metavar="P",
                    help="share of the images whose moving part gets another joint its geometry allows "
-                   f"(default {cfg.joint_swap_share}): the same mesh is seen with different joints")
+                   f"(default {cfg.joint_swap_share}: each object's own joints; the training recipe "
+                   "uses 0.5, so the same mesh is seen with different joints)")
     p.add_argument("--all-joints", action="store_true",
                    help="the swap set: image k of an object shows its k-th (part, allowed joint) pair; "
                    "--per-object caps the count")

@@ -216,4 +216,9 @@ def test_the_panel_lists_every_hypothesis_with_its_score_and_marks_the_shown_one
     assert len(buttons) == len(hyps) + 1 and buttons[-1][1] == ""  # one per hypothesis, then Next
     assert [b[2] for b in buttons[:-1]] == ["RADIOBUT_ON" if i == active else "RADIOBUT_OFF"
                                             for i in range(len(hyps))]
-    assert scores == [f"score {h['score']:.3f}" for h in hyps]
+    from ca2t_core.refine import hypothesis_label
+    # the critic's score where it ranked them, else the mask match; a person's label on each
+    assert scores == [f"critic {h['critic_score']:.2f}" if h.get("critic_score") is not None
+                      else f"match {h['score']:.2f}" for h in hyps]
+    assert [b[1] for b in buttons[:-1]] == [f"{i + 1}. {hypothesis_label(h)}" for i, h in enumerate(hyps)]
+    assert not any("snap:" in b[1] for b in buttons)

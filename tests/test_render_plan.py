@@ -195,3 +195,24 @@ def test_composite_uses_alpha_and_background():
         look["background"]["kind"] = kind
         bg = rp.background_image(look["background"], 20, 30)
         assert bg.shape == (20, 30, 3) and 0 <= bg.min() and bg.max() <= 1
+
+
+def test_render_shows_each_objects_own_joints_unless_asked(prepared):
+    """``ca2t render`` without ``--joint-swap`` renders the authored joints (a real download is
+    shown moving as it was modelled); ``--joint-swap 1`` gives other allowed joints."""
+    import argparse
+    import dataclasses
+    p = argparse.ArgumentParser()
+    rp.add_render_arguments(p)
+    args = p.parse_args(["--objects", "o", "--out", "d", "--per-object", "1", "--seed", "1"])
+    assert args.joint_swap == 0.0
+
+    def authored(cfg, k):
+        gt = json.loads(rp.ground_truth_json(rp.plan_sample(prepared, k, 1, cfg), {}))
+        joint = prepared.obj.joints_of(gt["link"])[0]
+        axis = np.asarray(gt["motion"]["axis"])
+        return gt["motion"]["type"] == joint.type and abs(abs(axis @ np.asarray(joint.axis)) - 1) < 1e-6
+    default = dataclasses.replace(Config(), joint_swap_share=args.joint_swap)
+    assert all(authored(default, k) for k in range(40))
+    swapped = dataclasses.replace(Config(), joint_swap_share=1.0)
+    assert not all(authored(swapped, k) for k in range(40))

@@ -244,7 +244,7 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
     seen = []
 
-    def recording(points, labels, hyps, pose, targets, gain, fixed_camera=False):
+    def recording(points, labels, hyps, pose, targets, gain, fixed_camera=False, prior_weight=0.0):
         seen.append((targets, gain))
         return hyps
     monkeypatch.setattr(R, "_render_and_compare", recording)
@@ -299,3 +299,15 @@ def test_the_runners_up_kept_offer_other_parts_not_only_lines_of_one():
     sets = [tuple(h.moving_parts) for h in kept]
     assert len(kept) <= HYPOTHESES_KEPT and len(set(sets)) == 3
     assert all(sets.count(s) <= HYPOTHESES_PER_PART_SET for s in set(sets))
+
+
+def test_hypotheses_have_a_persons_label_and_the_critics_score():
+    from ca2t_core.refine import hypothesis_label, hypothesis_score_text
+    base = {"motion": {"type": "revolute"}, "score": 1.234}
+    assert hypothesis_label({**base, "source": "snap:edge"}) == "Hinge at an edge"
+    assert hypothesis_label({**base, "source": "snap:centre"}) == "Turn about its centre"
+    assert hypothesis_label({**base, "source": "snap:attach"}) == "Turn where it meets the body"
+    assert hypothesis_label({"motion": {"type": "prismatic"}, "source": "snap:slide"}) == "Slide"
+    assert hypothesis_label({**base, "source": "network"}) == "Hinge (network's axis)"
+    assert hypothesis_score_text({**base, "critic_score": 2.5}) == "critic 2.50"
+    assert hypothesis_score_text({**base, "critic_score": None}) == "match 1.23"

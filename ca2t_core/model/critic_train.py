@@ -29,7 +29,7 @@ import numpy as np
 
 from ..camera import CameraPose
 from ..errors import InputError
-from ..hypothesis_view import VIEW_SIZE, draw_hypothesis, photo_view, rest_buffers
+from ..hypothesis_view import VIEW_SIZE, draw_hypothesis, object_window, photo_view, rest_buffers
 from ..joint_candidates import BodyGrid, joint_candidates
 from ..metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
 from ..motion import REVOLUTE, MotionParams
@@ -115,12 +115,12 @@ class HypothesisSampler:
         self._candidates = {}
         self._photos = {}
 
-    def photo(self, i: int) -> np.ndarray:
+    def photo(self, i: int, window) -> np.ndarray:
+        """(3, S, S) ``window`` of image ``i`` (the 128 px network input, kept in memory)."""
         if i not in self._photos:
             from ..dataset import load_image
-            self._photos[i] = photo_view(load_image(self.data.root / "samples" / f"{self.data.ids[i]}.png", 128),
-                                         self.size).astype(np.float16)
-        return self._photos[i].astype(np.float32)
+            self._photos[i] = load_image(self.data.root / "samples" / f"{self.data.ids[i]}.png", 128)
+        return photo_view(self._photos[i], self.size, window)
 
     def candidates(self, obj: int, parts: np.ndarray) -> list:
         """Unblocked candidates of the part set ``parts`` (L,) bool of object ``obj``."""
@@ -190,16 +190,17 @@ class HypothesisSampler:
             joint = gt if kind == "magnitude" else MotionParams(gt.type, -gt.axis, gt.origin, 1.0)
             mag = wrong_magnitude(gt, rng) if kind == "magnitude" else random_magnitude(gt.type, rng)
             plan.append((moving, joint, mag, pose, kind))
+        window = object_window(pts, pose)      # the photo's crop, shared by its hypotheses
         views, kinds, rests = [], [], {}
         for parts_on, joint, mag, cam, kind in plan[:k]:
             m_pts = parts_on[lab]
             key = (parts_on.tobytes(), id(cam))
             if key not in rests:
-                rests[key] = rest_buffers(pts, m_pts, cam, self.size)
+                rests[key] = rest_buffers(pts, m_pts, cam, self.size, window)
             motion = MotionParams(joint.type, joint.axis, joint.origin, mag)
-            views.append(draw_hypothesis(pts, m_pts, motion, cam, self.size, rest=rests[key]))
+            views.append(draw_hypothesis(pts, m_pts, motion, cam, self.size, rest=rests[key], window=window))
             kinds.append(kind)
-        return self.photo(i), np.stack(views), kinds
+        return self.photo(i, window), np.stack(views), kinds
 
 
 # ---- training --------------------------------------------------------------------------------

@@ -1,0 +1,114 @@
+"""The joint critic: it trains and resumes (``ca2t train-critic``), its shipped weights load,
+and on the bundled rendered example it ranks the true joint above a hinge on the wrong edge
+and a slide the wrong way."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ca2t_core.camera import CameraPose
+from ca2t_core.dataset import load_image
+from ca2t_core.hypothesis_view import VIEW_CHANNELS, draw_hypothesis, photo_view
+from ca2t_core.joint_candidates import joint_candidates
+from ca2t_core.metrics import line_distance
+from ca2t_core.model.critic import DEFAULT_CRITIC_WEIGHTS, Critic
+from ca2t_core.motion import PRISMATIC, REVOLUTE, MotionParams
+from synthetic_data import make_dataset
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def example_scene(n=4096):
+    """The bundled example's photo, its cabinet's points in the normalized frame with the
+    door's mask, the true joint and the true camera."""
+    from ca2t_core.procedural import generate_object
+    from ca2t_core.sampling import sample_labeled
+    meta = json.loads((EXAMPLES / "example.json").read_text())
+    obj = generate_object(meta["category"], np.random.default_rng(meta["seed"]), "cabinet")
+    mesh = obj.mesh()
+    names = [l.name for l in obj.links]
+    face_link = np.concatenate([np.full(len(l.mesh.faces), i) for i, l in enumerate(obj.links)])
+    norm = meta["normalization"]
+    v = (np.asarray(mesh.vertices) - np.asarray(norm["center"])) * norm["scale"]
+    pts, lab = sample_labeled(v, np.asarray(mesh.faces), face_link, n, np.random.default_rng(0))
+    door = lab == names.index(meta["link"])
+    image = load_image(str(EXAMPLES / meta["photo"]), 128)
+    return image, pts, door, MotionParams.from_dict(meta["motion_normalized"]).canonical(), \
+        CameraPose.from_dict(meta["pose"])
+
+
+def best_over_magnitudes(critic, photo, pts, moving, joint, pose, values):
+    views = [draw_hypothesis(pts, moving, MotionParams(joint.type, joint.axis, joint.origin, m), pose)
+             for m in values]
+    return float(critic.score(photo, np.stack(views)).max())
+
+
+def test_the_shipped_critic_ranks_the_true_joint_of_a_rendered_sample_first():
+    assert DEFAULT_CRITIC_WEIGHTS.is_file(), "the joint critic's weights are not installed"
+    critic = Critic.load()
+    image, pts, door, truth, pose = example_scene()
+    photo = photo_view(image)
+    true_score = best_over_magnitudes(critic, photo, pts, door, truth, pose, [truth.magnitude])
+    cands = [c.motion for c in joint_candidates(pts[door], pts[~door])]
+    # the hinge on the door's other vertical edge, turned either way, at any opening
+    wrong_edge = [m for m in cands if m.type == REVOLUTE and abs(m.axis[2]) > 0.99
+                  and line_distance(truth.origin, m.origin, m.axis) > 0.2]
+    # a slide into the cabinet (the door's normal, pointing in)
+    wrong_slide = [m for m in cands if m.type == PRISMATIC and m.axis[1] > 0.99]
+    assert wrong_edge and wrong_slide
+    revolute = np.radians([20, 45, 65, 90, 120])
+    for m in wrong_edge:
+        assert true_score > best_over_magnitudes(critic, photo, pts, door, m, pose, revolute)
+    for m in wrong_slide:
+        assert true_score > best_over_magnitudes(critic, photo, pts, door, m, pose, [0.06, 0.15, 0.3])
+
+
+def test_the_drawing_puts_the_moving_part_where_the_joint_takes_it():
+    image, pts, door, truth, pose = example_scene(2048)
+    rest = draw_hypothesis(pts, door, MotionParams(truth.type, truth.axis, truth.origin, 0.0), pose)
+    opened = draw_hypothesis(pts, door, truth, pose)
+    assert rest.shape == opened.shape == (len(VIEW_CHANNELS), 64, 64)
+    # at rest the drawn part is where it was; opened it has left part of that place
+    assert np.array_equal(rest[0] > 0, rest[3] > 0)
+    assert (opened[0] * opened[3]).sum() < 0.8 * opened[3].sum()
+    # the door's pixels project where the true camera sees the opened door
+    from ca2t_core.motion import apply_motion
+    moved = apply_motion(pts[door], truth)
+    uv, _ = pose.project(moved, 64, 64)
+    hits = opened[0][np.clip(uv[:, 1].astype(int), 0, 63), np.clip(uv[:, 0].astype(int), 0, 63)]
+    assert hits.mean() > 0.5
+
+
+def test_train_critic_trains_resumes_and_exports(tmp_path):
+    from ca2t_core.cli import main
+    data = make_dataset(tmp_path / "data", n_objects=6, views=3, resolution=64)
+    out = tmp_path / "critic.pt"
+    args = ["train-critic", "--data", str(data), "--out", str(out), "--no-progress", "--threads", "1"]
+    assert main(args + ["--max-steps", "2"]) == 0
+    import torch
+    first = torch.load(out, map_location="cpu", weights_only=False)
+    assert first["state"]["step"] == 2
+    assert main(args + ["--max-steps", "4", "--resume", "--export-fp16", str(tmp_path / "w.pt")]) == 0
+    second = torch.load(out, map_location="cpu", weights_only=False)
+    assert second["state"]["step"] == 4
+    assert any(not torch.equal(first["model"][k], second["model"][k]) for k in first["model"]
+               if first["model"][k].is_floating_point())
+    log = [json.loads(line) for line in (tmp_path / "critic.log.jsonl").read_text().splitlines()]
+    assert [r["event"] for r in log if r["event"] in ("config", "resume")] == ["config", "resume"]
+    assert any(r["event"] == "val" and 0.0 <= r["val_top1"] <= 1.0 for r in log)
+    critic = Critic.load(tmp_path / "w.pt")
+    assert all(v.dtype == torch.float16 for v in torch.load(tmp_path / "w.pt", weights_only=True)["model"].values()
+               if v.is_floating_point())
+    scores = critic.score(np.zeros((3, 64, 64), np.float32), np.zeros((5, 4, 64, 64), np.float32))
+    assert scores.shape == (5,) and np.isfinite(scores).all()
+
+
+def test_a_missing_or_broken_critic_file_is_a_weights_error(tmp_path):
+    from ca2t_core.errors import WeightsError
+    with pytest.raises(WeightsError, match="train-critic"):
+        Critic.load(tmp_path / "none.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(WeightsError, match="not a readable"):
+        Critic.load(bad)
