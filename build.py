@@ -62,7 +62,8 @@ def setup(force: bool = False) -> None:
 def test(pytest_args: list[str]) -> int:
     setup()
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.run([str(PY), "-m", "pytest", *pytest_args], cwd=ROOT, env=env)
+    # -rs: the summary names every skipped test and why (a missing fixture, no blender binary)
+    proc = subprocess.run([str(PY), "-m", "pytest", "-rs", *pytest_args], cwd=ROOT, env=env)
     return proc.returncode
 
 

@@ -60,6 +60,7 @@ NUMBER_RULES = {
     "epochs": (lambda v: v is None or v >= 1, "at least 1"),
     "time_budget": (lambda v: v is None or (_finite(v) and v > 0), "a positive number of minutes"),
     "workers": (lambda v: v >= 0, "0 or more"),
+    "threads": (lambda v: v is None or v >= 1, "at least 1"),
     "start": (lambda v: v >= 0, "0 or more"),
 }
 

@@ -90,6 +90,9 @@ def oriented_box(points) -> PartBox:
     return pca if volume(pca.half) * FRAME_ALIGNED_SLACK < volume(aligned.half) else aligned
 
 
+_SHELLS = {}   # (cells, pad, point count, hash of the sorted points) -> (lo, h, shape, inside)
+
+
 class BodyGrid:
     """Voxel occupancy of the rest-state object around one moving part.
 
@@ -104,14 +107,23 @@ class BodyGrid:
         body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
         part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
         allp = np.concatenate([body, part])
-        self.lo = allp.min(0) - pad
-        self.h = float((allp.max(0) + pad - self.lo).max()) / cells
-        self.shape = tuple(np.ceil((allp.max(0) + pad - self.lo) / self.h).astype(int) + 1)
-        shell = _dilate(self._occupancy(allp), 1)
-        self.inside = ~_flood_from_border(~shell) & ~shell
+        # The shell and its inside depend on all the points only, not on which are the part:
+        # refinement asks for one grid per candidate part set of the same object.
+        key = (cells, pad, len(allp), hash(np.sort(allp, axis=0).tobytes()))
+        if key not in _SHELLS:
+            lo = allp.min(0) - pad
+            h = float((allp.max(0) + pad - lo).max()) / cells
+            shape = tuple(np.ceil((allp.max(0) + pad - lo) / h).astype(int) + 1)
+            self.lo, self.h, self.shape = lo, h, shape
+            shell = _dilate(self._occupancy(allp), 1)
+            from scipy.ndimage import binary_fill_holes   # 6-neighbour: not reachable from the border
+            if len(_SHELLS) >= 8:
+                _SHELLS.pop(next(iter(_SHELLS)))
+            _SHELLS[key] = (lo, h, shape, binary_fill_holes(shell) & ~shell)
+        self.lo, self.h, self.shape, self.inside = _SHELLS[key]
         self.body = self._occupancy(body) if len(body) else np.zeros(self.shape, bool)
         self.body_points = body
-        self._tree = None
+        self._normals = None
         self.near_body = _dilate(self.body, 1)
 
     def _cells(self, points):
@@ -144,32 +156,59 @@ class BodyGrid:
         surface = self.body if motion.type == PRISMATIC else self.near_body
         inside0 = self.lookup(self.inside, p)
         near0 = self.lookup(surface, p)
-        worst = 0.0
-        for t in fractions:
-            q = apply_motion(p, motion, t)
-            hit = self.lookup(surface, q) & ~near0
-            if motion.type == PRISMATIC and hit.any():
-                hit[hit] = ~self.along_surface(q[hit], motion.axis)
-            bad = (self.lookup(self.inside, q) & ~inside0) | hit
-            worst = max(worst, float(bad.mean()))
-        return worst
+        # every fraction in one lookup: (F * M, 3)
+        q = np.concatenate([apply_motion(p, motion, t) for t in fractions])
+        hit = self.lookup(surface, q) & ~np.tile(near0, len(fractions))
+        if motion.type == PRISMATIC and hit.any():
+            hit[hit] = ~self.along_surface(q[hit], motion.axis)
+        bad = (self.lookup(self.inside, q) & ~np.tile(inside0, len(fractions))) | hit
+        return float(bad.reshape(len(fractions), -1).mean(1).max())
 
     def along_surface(self, points, direction) -> np.ndarray:
-        """(N,) bool: the body's surface near each of (N, 3) ``points`` (its points within a cell)
-        is parallel to ``direction`` (normal at over 60 degrees to it): a slide there runs along
-        the surface, as a sash along its frame or over the pane beside it, and crosses nothing."""
-        from scipy.spatial import cKDTree
-        if self._tree is None:
-            self._tree = cKDTree(self.body_points)
-        out = np.zeros(len(points), bool)
-        d = np.asarray(direction, dtype=np.float64)
-        for k, nb in enumerate(self._tree.query_ball_point(points, self.h)):
-            if len(nb) < 4:
-                continue
-            q = self.body_points[nb]
-            _, _, vt = np.linalg.svd(q - q.mean(0), full_matrices=False)
-            out[k] = abs(vt[2] @ d) < 0.5
+        """(N,) bool: the body's surface in the cell of each of (N, 3) ``points`` is parallel to
+        ``direction`` (its normal at over 60 degrees to it): a slide there runs along the
+        surface, as a sash along its frame or over the pane beside it, and crosses nothing."""
+        if self._normals is None:
+            self._normals = self._cell_normals()
+        idx, ok = self._cells(points)
+        out = np.zeros(len(idx), bool)
+        n = self._normals[idx[ok, 0], idx[ok, 1], idx[ok, 2]]
+        out[ok] = np.abs(n @ np.asarray(direction, dtype=np.float64)) < 0.5
         return out
+
+    def _cell_normals(self) -> np.ndarray:
+        """(X, Y, Z, 3) the body's surface normal in each cell: the least-spread direction of its
+        points in the cell and the 26 around it (zero where fewer than 4)."""
+        idx, ok = self._cells(self.body_points)
+        p, idx = self.body_points[ok], idx[ok]
+        flat = np.ravel_multi_index(idx.T, self.shape)
+        size = int(np.prod(self.shape))
+        n = np.bincount(flat, minlength=size).astype(np.float64)
+        s1 = np.stack([np.bincount(flat, p[:, a], size) for a in range(3)], -1)
+        s2 = np.stack([np.bincount(flat, p[:, a] * p[:, b], size) for a in range(3) for b in range(3)], -1)
+        grids = [g.reshape(self.shape + g.shape[1:]) for g in (n, s1, s2)]
+        summed = []
+        for g in grids:   # box-sum over the 3x3x3 neighbourhood
+            acc = g.copy()
+            for axis in range(3):
+                shifted = np.zeros_like(acc)
+                sl = [slice(None)] * acc.ndim
+                a, b = list(sl), list(sl)
+                a[axis], b[axis] = slice(1, None), slice(None, -1)
+                shifted[tuple(a)] += acc[tuple(b)]
+                shifted[tuple(b)] += acc[tuple(a)]
+                acc = acc + shifted
+            summed.append(acc)
+        cnt, m1, m2 = summed
+        safe = np.maximum(cnt, 1.0)[..., None]
+        mean = m1 / safe
+        cov = m2.reshape(self.shape + (3, 3)) / safe[..., None] - mean[..., :, None] * mean[..., None, :]
+        normals = np.zeros(self.shape + (3,))
+        has = cnt >= 4
+        if has.any():
+            _, vec = np.linalg.eigh(cov[has])
+            normals[has] = vec[:, :, 0]
+        return normals
 
 
 def _dilate(g: np.ndarray, steps: int) -> np.ndarray:
@@ -185,19 +224,6 @@ def _dilate(g: np.ndarray, steps: int) -> np.ndarray:
         d[:, :, :-1] |= out[:, :, 1:]
         out = d
     return out
-
-
-def _flood_from_border(free: np.ndarray) -> np.ndarray:
-    """Cells of ``free`` reachable from the grid's border through ``free`` cells (6-neighbour)."""
-    reach = np.zeros_like(free)
-    reach[0], reach[-1] = free[0], free[-1]
-    reach[:, 0], reach[:, -1] = free[:, 0], free[:, -1]
-    reach[:, :, 0], reach[:, :, -1] = free[:, :, 0], free[:, :, -1]
-    while True:
-        grown = _dilate(reach, 1) & free
-        if np.array_equal(grown, reach):
-            return reach
-        reach = grown
 
 
 @dataclass(frozen=True)

@@ -1,3 +1,4 @@
+import os
 """"Install PyTorch" in the background: the runner goes running -> done with progress from what
 pip prints, Cancel terminates the child and says so, a failure reports pip's last line, and Allow
 Online Access off still refuses. A stand-in script plays pip (no network)."""
@@ -94,9 +95,9 @@ def test_cancel_terminates_pip_and_reports(install):
     assert _poll_until(runner, lambda r: "Downloading" in r.status)
     pid = runner.pid
     assert bpy.ops.wm.ca2t_install_cancel.poll()
-    t0 = time.monotonic()
     assert bpy.ops.wm.ca2t_install_cancel() == {"FINISHED"}
-    assert time.monotonic() - t0 < 6
+    with pytest.raises(ProcessLookupError):   # pip is gone (and reaped), not left running
+        os.kill(pid, 0)
     assert runner.state == "cancelled" and f"process {pid} stopped" in runner.message
     assert runner.returncode is not None and runner.returncode != 0  # terminated, not finished
     level, message = install.prefs.finish_install(runner)

@@ -9,7 +9,7 @@ from ca2t_core.errors import ObjectFolderError
 from ca2t_core.objfile import (ns_to_roughness, read_mtl, read_obj, roughness_to_ns, write_mtl,
                                write_obj)
 
-FIXTURE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "partnet-mobility-3763"
+from shared_fixture import FIXTURE  # noqa: E402
 
 # A quad with v/vt/vn corners, a pentagon with negative (relative) v//vn corners, a plain
 # triangle before any usemtl, two materials.

@@ -14,7 +14,7 @@ from ca2t_core.frame import partnet_to_canonical
 from ca2t_core.objfile import read_obj
 from ca2t_core.partnet import load_object, write_object
 
-FIXTURE = Path(__file__).resolve().parents[2] / "shared" / "fixtures" / "partnet-mobility-3763"
+from shared_fixture import FIXTURE  # noqa: E402
 needs_fixture = pytest.mark.skipif(not FIXTURE.is_dir(),
                                    reason="PartNet-Mobility fixture not available")
 

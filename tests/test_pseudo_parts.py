@@ -1,5 +1,4 @@
 """Pseudo-parts: connected components with vertex welding, tiny-part merging, ordering, speed."""
-import time
 
 import numpy as np
 import pytest
@@ -100,16 +99,15 @@ def test_connected_labels_long_chain():
     np.testing.assert_array_equal(labels, [0, 0, 2, 2, 4, 4])
 
 
-def test_one_million_faces_is_fast():
-    # 1000 separate split-vertex boxes of 1000 faces worth each: 1M faces, 3M vertices.
+def test_one_million_faces_are_grouped_box_by_box():
+    # 83,334 separate split-vertex boxes of 12 faces: 1M faces, 3M vertices (its time is
+    # benchmarks/pseudo_parts.py's, not a test's).
     n = 1_000_000 // 12 + 1
     offsets = np.random.default_rng(0).uniform(0, 100, (n, 3))
     v0, f0 = box([0, 0, 0], [0.1, 0.1, 0.1], split=True)
     v = (v0[None] + offsets[:, None]).reshape(-1, 3)
     f = (f0[None] + 36 * np.arange(n)[:, None, None]).reshape(-1, 3)
-    t = time.perf_counter()
     parts = pseudo_parts(v, f, min_area_share=0.0)
-    elapsed = time.perf_counter() - t
     assert len(f) >= 1_000_000
-    assert parts.max() + 1 <= n and np.all(parts.reshape(n, 12) == parts.reshape(n, 12)[:, :1])
-    assert elapsed < 5.0, f"{elapsed:.2f} s"
+    assert parts.max() + 1 == n and np.all(parts.reshape(n, 12) == parts.reshape(n, 12)[:, :1])
+    assert len(np.unique(parts.reshape(n, 12)[:, 0])) == n   # no two boxes share a part

@@ -154,7 +154,9 @@ def test_glb_with_up_z_is_refused(inputs, tmp_path):
     (["--amount", "1e30"], "--amount 1e\\+30"),
     (["--amount", "nan"], "--amount nan"),
     (["--threshold", "2"], "--threshold 2.0"),
+    (["--threshold", "-0.1"], "--threshold -0.1"),
     (["--points-per-part", "-5"], "--points-per-part -5"),
+    (["--points-per-part", "100001"], "--points-per-part 100001"),
 ])
 def test_transfer_refuses_numbers_that_make_no_sense(inputs, tmp_path, argv, message):
     proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(inputs["obj"]),
@@ -173,6 +175,23 @@ def test_transfer_refuses_numbers_that_make_no_sense(inputs, tmp_path, argv, mes
     (["render", "--objects", "OBJ", "--out", "OUT", "--per-object", "0", "--seed", "0"], "--per-object 0"),
     (["evaluate", "--data", "OBJ", "--json", "OUT/x.json", "--max-samples", "0"], "--max-samples 0: must be"),
     (["generate", "--out", "OUT", "--count", "-1", "--seed", "0"], "--count -1: must be"),
+    (["render", "--objects", "OBJ", "--out", "OUT", "--per-object", "2", "--seed", "0",
+      "--resolution", "5000"], "--resolution 5000: must be"),
+    (["render", "--objects", "OBJ", "--out", "OUT", "--per-object", "2", "--seed", "0", "--jobs", "0"],
+     "--jobs 0: must be"),
+    (["render", "--objects", "OBJ", "--out", "OUT", "--per-object", "2", "--seed", "0", "--samples", "0"],
+     "--samples 0: must be"),
+    (["render", "--objects", "OBJ", "--out", "OUT", "--per-object", "2", "--seed", "0", "--joint-swap", "nan"],
+     "--joint-swap nan: must be"),
+    (["render", "--objects", "OBJ", "--out", "OUT", "--per-object", "2", "--seed", "0",
+      "--magnitude-range", "nan", "1"], "--magnitude-range nan 1.0: must be"),
+    (["train", "--data", "OBJ", "--out", "OUT/m.pt", "--epochs", "0"], "--epochs 0: must be"),
+    (["train", "--data", "OBJ", "--out", "OUT/m.pt", "--max-steps", "0"], "--max-steps 0: must be"),
+    (["train", "--data", "OBJ", "--out", "OUT/m.pt", "--time-budget", "0"], "--time-budget 0.0: must be"),
+    (["train", "--data", "OBJ", "--out", "OUT/m.pt", "--time-budget", "nan"], "--time-budget nan: must be"),
+    (["train-critic", "--data", "OBJ", "--out", "OUT/c.pt", "--max-steps", "0"], "--max-steps 0: must be"),
+    (["train-critic", "--data", "OBJ", "--out", "OUT/c.pt", "--time-budget", "-1"], "--time-budget -1.0: must be"),
+    (["train-critic", "--data", "OBJ", "--out", "OUT/c.pt", "--threads", "0"], "--threads 0: must be"),
 ])
 def test_render_evaluate_generate_refuse_numbers_that_make_no_sense(tmp_path, argv, message):
     (tmp_path / "objs").mkdir()
