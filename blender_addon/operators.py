@@ -17,7 +17,7 @@ import bpy
 from bpy.props import StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from ca2t_core.errors import CA2TError, InputError, WeightsError
+from ca2t_core.errors import CA2TError, InputError
 
 from . import apply, export, preferences
 
@@ -168,8 +168,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         except ReferenceError:
             pass  # already consumed by the split
         if not isinstance(exc, (CA2TError, ValueError)):
-            traceback.print_exc()  # a bug, not a user error: keep the details in the console
-            exc = f"Transfer failed ({type(exc).__name__}: {exc}); the console has the details"
+            # a bug, not a user error: keep the details in the console (the worker thread's
+            # exception carries its own traceback)
+            traceback.print_exception(type(exc), exc, exc.__traceback__)
+            exc = f"Transfer failed, a bug in CA2T ({type(exc).__name__}: {exc}); the console has the details"
         self.report({"ERROR"}, str(exc))
         return {"CANCELLED"}
 
@@ -248,11 +250,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             return {"RUNNING_MODAL"}
         self._end_modal(context)
         if "error" in self._result:
-            exc = self._result["error"]
-            if not isinstance(exc, (CA2TError, ValueError)):
-                exc = WeightsError(f"the network failed ({type(exc).__name__}: {exc}); check the "
-                                   "checkpoint and device in the add-on preferences")
-            return self._fail(exc, source)
+            # A user error keeps its message; anything else is a bug, reported as one with its
+            # traceback in the console (not as a weights problem: a fault in refinement is not
+            # cured by replacing good weights).
+            return self._fail(self._result["error"], source)
         try:
             self._finish(context, body, source, self._result["prediction"], path)
         except (CA2TError, ValueError) as exc:

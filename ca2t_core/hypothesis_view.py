@@ -33,7 +33,8 @@ __all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "Window", "object_window", "draw_hypoth
 VIEW_SIZE = 64
 VIEW_CHANNELS = ("moving", "static", "depth", "rest")
 SPLAT = 1          # a (SPLAT + 1)^2 pixel square per point at VIEW_SIZE
-WINDOW_MARGIN = 1.35          # the window's side over the object's projected box (parts open out of it)
+WINDOW_MARGIN = 1.8           # the window's side over the object's projected box at rest: opened parts reach out of
+                              # it (at 1.35 a wide-open door left the window; validation fell 0.59 -> 0.52)
 WINDOW_SIDE = (0.3, 1.2)      # ... in units of the photo's side: at most 3.3x zoom, a little past the frame
 
 

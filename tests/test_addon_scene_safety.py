@@ -101,3 +101,22 @@ def test_scene_frame_range_and_render_size_stay_the_users(scene, files):
     assert (scene.render.resolution_x, scene.render.resolution_y) == (1920, 1080)
     cam = obj.ca2t.camera.data
     assert cam.background_images[0].image is not None and cam.background_images[0].frame_method == "FIT"
+
+
+class _BuggyPredictor:
+    """A predictor with a bug (not a user error)."""
+
+    def predict(self, *args, **kw):
+        return {}["no such key"]
+
+
+def test_a_bug_is_reported_as_a_bug_with_its_traceback(scene, capsys):
+    _three_objects()
+    from blender_addon import operators
+    before = _snapshot()
+    operators.set_predictor(bpy.context, _BuggyPredictor())
+    with pytest.raises(RuntimeError, match="a bug in CA2T .KeyError"):
+        bpy.ops.object.ca2t_transfer()
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "KeyError: 'no such key'" in err
+    assert _snapshot() == before
