@@ -82,10 +82,13 @@ def set_predictor(context, predictor) -> None:
 
 
 def _candidate_objects(context):
-    """The mesh objects the user means: the active one, plus other selected meshes (each one
-    candidate part). Parts and arrows of an earlier result count as their body."""
+    """The mesh objects the user means: the active one, plus, when the scene's "Selected Meshes
+    as Parts" is on, the other selected meshes (each one candidate part). Parts and arrows of an
+    earlier result count as their body."""
     active = apply.result_body(context.active_object) or context.active_object
     selected = []
+    if not context.scene.ca2t.use_selected:
+        return active, selected
     for obj in context.selected_objects:
         obj = apply.result_body(obj) or obj
         if obj.type == "MESH" and obj not in selected and obj != active:

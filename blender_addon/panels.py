@@ -38,7 +38,12 @@ class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
             extra = [o for o in context.selected_objects if o.type == "MESH" and o != obj
                      and apply.result_body(o) is None]
             if extra:
-                col.label(text=f"{len(extra) + 1} objects: each one candidate part", icon="INFO")
+                names = ", ".join(o.name for o in extra[:3]) + (" ..." if len(extra) > 3 else "")
+                if s.use_selected:
+                    col.label(text=f"Also parts: {names}", icon="INFO")
+                else:
+                    col.label(text=f"Not used: {names} (see Selected Meshes as Parts)", icon="INFO")
+            col.prop(s, "use_selected")
         col.prop(s, "image_path")
         image = _image(s.image_path)
         if image is not None and image.preview is not None:

@@ -57,7 +57,7 @@ def select_moving_parts(moving_parts, part_probabilities) -> np.ndarray:
         raise ValueError("the mesh is one piece and none of its faces was predicted to move, so "
                          "there is nothing to split off: separate the moving part first (Edit Mode > "
                          "Mesh > Separate > By Loose Parts, or select the part's faces and Separate > "
-                         "Selection), then select both objects and run Transfer again")
+                         "Selection), then select both objects, tick Selected Meshes as Parts and run Transfer again")
     if not moving.any():
         moving[int(np.argmax(prob))] = True
     if moving.all():

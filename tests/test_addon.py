@@ -41,12 +41,15 @@ def scene(files):
     return bpy.context.scene
 
 
-def _select(*objs):
+def _select(*objs, as_parts=True):
+    """Select ``objs``, the first active; with several, "Selected Meshes as Parts" on unless
+    ``as_parts`` is False."""
     for o in bpy.context.view_layer.objects:
         o.select_set(False)
     for o in objs:
         o.select_set(True)
     bpy.context.view_layer.objects.active = objs[0]
+    bpy.context.scene.ca2t.use_selected = as_parts and len(objs) > 1
 
 
 def _cabinet_object(location=(0.4, -1.0, 0.3), rotation=(0.1, 0.0, 0.7), scale=(1.0, 1.0, 1.0)):
@@ -523,6 +526,7 @@ bpy.ops.mesh.primitive_cube_add(size=0.5, location=(0.9, -0.2, 0.5))
 door = bpy.context.active_object
 body.select_set(True)
 bpy.context.view_layer.objects.active = body
+bpy.context.scene.ca2t.use_selected = True
 bpy.context.scene.ca2t.image_path = photo
 result = bpy.ops.object.ca2t_transfer()
 part = body.ca2t.part
@@ -572,3 +576,37 @@ def test_preferences_find_torch_and_take_an_extra_site_packages(files, tmp_path)
         sys.path.remove(str(extra))
     devices = [item.identifier for item in prefs.bl_rna.properties["device"].enum_items]
     assert devices == ["cpu", "cuda"]  # fixed, so a saved choice survives; checked at load time
+
+
+def test_a_stray_selection_does_not_take_over_the_result(scene, files, predictor):
+    """With "Selected Meshes as Parts" off (the default), a Select All before Transfer uses the
+    active mesh alone: the other mesh is neither a part nor hidden, and the panel names it."""
+    cab = _cabinet_object()
+    bpy.ops.mesh.primitive_cube_add(size=0.3, location=(3.0, 0.0, 0.0))
+    cube = bpy.context.active_object
+    cube_faces = len(cube.data.polygons)
+    _select(cab, cube, as_parts=False)
+    assert bpy.context.scene.ca2t.use_selected is False
+    rows = []
+
+    class _Layout:
+        def column(self, **_):
+            return self
+
+        def row(self, **_):
+            return self
+
+        def label(self, text="", **_):
+            rows.append(text)
+
+        def __getattr__(self, name):
+            return lambda *a, **k: self
+    from blender_addon import panels
+    panels.VIEW3D_PT_ca2t_transfer.draw(type("P", (), {"layout": _Layout()})(), bpy.context)
+    assert any(t.startswith("Not used: Cube") for t in rows), rows
+    _transfer()
+    assert cab.ca2t.role == "BODY" and cube.ca2t.role == "NONE" and not cube.hide_get()
+    assert len(cube.data.polygons) == cube_faces and len(cab.ca2t.merged) == 0
+    part = cab.ca2t.part
+    n = len(part.data.polygons) + len(cab.data.polygons)
+    assert n == len(S.cabinet().mesh().faces)   # the cabinet's faces only, no cube face

@@ -36,6 +36,7 @@ def _three_objects():
     for o in objs:
         o.select_set(True)
     bpy.context.view_layer.objects.active = objs[0]
+    bpy.context.scene.ca2t.use_selected = True
     bpy.context.view_layer.update()
     return objs, handle
 
