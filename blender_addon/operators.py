@@ -50,7 +50,7 @@ def load_predictor(key: tuple, threads: int):
         except ImportError:
             raise InputError("PyTorch is not available in Blender's Python: open Edit > "
                              "Preferences > Add-ons > CA2T Articulation and click 'Install "
-                             "PyTorch', or set 'Extra site-packages' to a Python 3.11 environment "
+                             "PyTorch', or set 'Extra Site-Packages' to a Python 3.11 environment "
                              "that has torch") from None
         if key[1] == "cuda" and not torch.cuda.is_available():
             raise InputError("the device preference is CUDA, but this torch sees no CUDA GPU: choose "

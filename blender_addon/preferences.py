@@ -93,21 +93,21 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
     bl_idname = ADDON
 
     site_packages: StringProperty(
-        name="Extra site-packages", subtype="DIR_PATH", update=_paths_changed,
+        name="Extra Site-Packages", subtype="DIR_PATH", update=_paths_changed,
         description="A Python 3.11 site-packages folder that already holds torch")
     checkpoint: StringProperty(
         name="Checkpoint", subtype="FILE_PATH",
         description="CA2T-Net weights (.pt); empty uses the weights shipped with the add-on")
     device: EnumProperty(name="Device", items=_DEVICES, default="cpu")
     threads: IntProperty(
-        name="CPU threads", default=default_threads(), min=1, max=max(1, os.cpu_count() or 1),
+        name="CPU Threads", default=default_threads(), min=1, max=max(1, os.cpu_count() or 1),
         description="Threads torch may use for the network inside Blender (default: half the "
                     "cores, at most 4)")
     points_per_part: IntProperty(
-        name="Points per part", default=0, min=0, max=4096,
+        name="Points per Part", default=0, min=0, max=4096,
         description="Points sampled per candidate part (0: the value the weights were trained with)")
     threshold: FloatProperty(
-        name="Movable threshold", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
+        name="Movable Threshold", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
         description="A part moves when more than this share of its points is predicted movable")
 
     def draw(self, context):
@@ -184,7 +184,7 @@ def finish_install(runner) -> tuple:
     if runner.state == "cancelled":
         return "WARNING", f"Installing PyTorch cancelled: {runner.message}; nothing more is installed"
     return "ERROR", (f"Installing PyTorch failed ({runner.message}). Check the internet connection, "
-                     "or set 'Extra site-packages' to an environment with torch")
+                     "or set 'Extra Site-Packages' to an environment with torch")
 
 
 def _tag_redraw(context) -> None:
@@ -223,7 +223,7 @@ class WM_OT_ca2t_install_torch(bpy.types.Operator):
         target = user_site_packages(create=True)
         if not target:
             self.report({"ERROR"}, "The add-on is not installed as an extension; install torch into "
-                                   "a Python 3.11 environment and set 'Extra site-packages'")
+                                   "a Python 3.11 environment and set 'Extra Site-Packages'")
             return None
         return start_install(target)
 

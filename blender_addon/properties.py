@@ -53,7 +53,7 @@ class CA2T_PartProbability(bpy.types.PropertyGroup):
 
     index: IntProperty(name="Part")
     probability: FloatProperty(name="Probability", min=0.0, max=1.0, subtype="FACTOR")
-    movable_share: FloatProperty(name="Movable share", min=0.0, max=1.0, subtype="FACTOR")
+    movable_share: FloatProperty(name="Movable Share", min=0.0, max=1.0, subtype="FACTOR")
     moving: BoolProperty(name="Moving")
     faces: IntProperty(name="Faces")
 
@@ -80,7 +80,7 @@ class CA2T_Joint(bpy.types.PropertyGroup):
     """One joint of a body with several (``joints.py``): the per-joint fields of CA2T_Result."""
 
     part: PointerProperty(type=bpy.types.Object, name="Part")
-    arrow: PointerProperty(type=bpy.types.Object, name="Axis arrow")
+    arrow: PointerProperty(type=bpy.types.Object, name="Axis Arrow")
     mesh_pivot: FloatVectorProperty(size=3, subtype="TRANSLATION")
     motion_type: StringProperty(name="Type", default="revolute")
     axis: FloatVectorProperty(name="Axis", size=3, default=(0.0, 0.0, 1.0))
@@ -113,12 +113,12 @@ class CA2T_Result(bpy.types.PropertyGroup):
                                            ("ARROW", "Arrow", "The axis arrow")], default="NONE")
     body: PointerProperty(type=bpy.types.Object, name="Body")
     part: PointerProperty(type=bpy.types.Object, name="Part")
-    arrow: PointerProperty(type=bpy.types.Object, name="Axis arrow")
+    arrow: PointerProperty(type=bpy.types.Object, name="Axis Arrow")
     camera: PointerProperty(type=bpy.types.Object, name="Camera")
-    original_mesh: PointerProperty(type=bpy.types.Mesh, name="Original mesh",
+    original_mesh: PointerProperty(type=bpy.types.Mesh, name="Original Mesh",
                                    description="The mesh before Transfer; Revert puts it back")
     hidden_modifiers: StringProperty(
-        name="Hidden modifiers",
+        name="Hidden Modifiers",
         description="JSON list of modifiers baked into the split mesh and hidden; Revert shows them again")
     merged: CollectionProperty(type=CA2T_MergedObject,
                                description="Other selected meshes taken as candidate parts (hidden)")
@@ -164,14 +164,14 @@ class CA2T_Result(bpy.types.PropertyGroup):
 
 
 class CA2T_SceneSettings(bpy.types.PropertyGroup):
-    image_path: StringProperty(name="Reference image", subtype="FILE_PATH",
+    image_path: StringProperty(name="Reference Image", subtype="FILE_PATH",
                                description="Photo of the object with its part moved",
                                update=_load_image)
-    frame_start: IntProperty(name="Rest frame", default=1, update=_rekey_scene,
+    frame_start: IntProperty(name="Rest Frame", default=1, update=_rekey_scene,
                              description="Frame where the part is at rest")
-    frame_end: IntProperty(name="Moved frame", default=48, update=_rekey_scene,
+    frame_end: IntProperty(name="Moved Frame", default=48, update=_rekey_scene,
                            description="Frame where the part reaches the predicted motion")
-    loop: BoolProperty(name="Loop back", default=False, update=_rekey_scene,
+    loop: BoolProperty(name="Loop Back", default=False, update=_rekey_scene,
                        description="Go back to rest after the moved frame (as many frames again)")
     extrapolate: FloatProperty(name="Amount", default=1.0, min=-10.0, max=10.0, update=_rekey_scene,
                                description="Share of the predicted magnitude reached at the moved "
