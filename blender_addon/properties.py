@@ -36,15 +36,33 @@ def _rekey_scene(self, context):
             apply.rekey(obj, context.scene)
 
 
+PHOTO_TAG = "ca2t_photo"   # custom property of the image datablock the panel loaded for its preview
+
+
 def _load_image(self, context):
-    """Load the picked image once (here, not in draw()) so the panel can show its preview."""
+    """Load the picked image once (here, not in draw()) so the panel can show its preview.
+
+    A file the project's loader cannot read adds no datablock (Transfer reports it with what to
+    do); the photo's datablock keeps a fake user, so it is saved with the .blend and its preview
+    is there after reopening, and the one of the photo picked before is removed when nothing
+    else uses it."""
     path = bpy.path.abspath(self.image_path)
     if not path:
         return
     try:
+        from ca2t_core.image_io import check_size, read_image
+        check_size(read_image(path), path)
+    except Exception:  # noqa: BLE001 - unreadable: leave no trace, Transfer says what is wrong
+        return
+    try:
         image = bpy.data.images.load(path, check_existing=True)
     except RuntimeError:
-        return  # Transfer reports the unreadable file with what to do
+        return
+    for old in [i for i in bpy.data.images if i.get(PHOTO_TAG) and i != image]:
+        if old.users <= (1 if old.use_fake_user else 0):
+            bpy.data.images.remove(old)
+    image[PHOTO_TAG] = True
+    image.use_fake_user = True
     image.preview_ensure()
 
 

@@ -610,3 +610,26 @@ def test_a_stray_selection_does_not_take_over_the_result(scene, files, predictor
     part = cab.ca2t.part
     n = len(part.data.polygons) + len(cab.data.polygons)
     assert n == len(S.cabinet().mesh().faces)   # the cabinet's faces only, no cube face
+
+
+def test_the_photo_is_kept_with_the_blend_and_a_broken_one_leaves_nothing(files, tmp_path):
+    S.fresh_blender(files["checkpoint"])
+    s = bpy.context.scene.ca2t
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    before = set(bpy.data.images.keys())
+    s.image_path = str(empty)
+    assert set(bpy.data.images.keys()) == before          # no datablock for a broken file
+    s.image_path = str(files["photo"])
+    (photo,) = [i for i in bpy.data.images if i.get("ca2t_photo")]
+    assert photo.use_fake_user and bpy.path.abspath(photo.filepath) == str(files["photo"])
+    other = S.write_photo(tmp_path / "other.png")
+    s.image_path = str(other)
+    tagged = [i for i in bpy.data.images if i.get("ca2t_photo")]
+    assert [bpy.path.abspath(i.filepath) for i in tagged] == [str(other)]   # the earlier one went
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    kept = [i for i in bpy.data.images if i.get("ca2t_photo")]
+    assert [bpy.path.abspath(i.filepath) for i in kept] == [str(other)]
+    assert bpy.context.scene.ca2t.image_path == str(other)
