@@ -259,8 +259,12 @@ CRITIC_MAGNITUDES = {REVOLUTE: np.radians([20.0, 45.0, 80.0, 115.0]),
 # The critic checks render-and-compare's best this many (about 80 hypotheses an image; the true
 # one is among the best 40 by mask score in 85-90% of O-split val images, all of them: 93%).
 CRITIC_HYPOTHESES = 40
-CRITIC_RENDER_WEIGHT = 0.0   # critic logit + this times the mask score
-CRITIC_PRIOR_WEIGHT = 0.0    # ... less this times the disagreement with the network
+# The ranking score: critic logit + this times the mask score, less this times the disagreement
+# with the network. Chosen on 60 O-split val images off the ladder's (the shipped critic's last
+# checkpoint but one; `ca2t evaluate`'s success@1): critic alone 41.7%, mask score alone 36.7%,
+# (render weight, prior weight) = (7, 0.5) 50.0% (top-3 60%); (3, 0.3) 43%, (5, 0.5) 48%, (10, 1.0) 38%.
+CRITIC_RENDER_WEIGHT = 7.0
+CRITIC_PRIOR_WEIGHT = 0.5
 
 
 def critic_rank(critic, image, points, labels, hyps: list) -> list:

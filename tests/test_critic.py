@@ -9,7 +9,7 @@ import pytest
 
 from ca2t_core.camera import CameraPose
 from ca2t_core.dataset import load_image
-from ca2t_core.hypothesis_view import VIEW_CHANNELS, draw_hypothesis, photo_view
+from ca2t_core.hypothesis_view import VIEW_CHANNELS, draw_hypothesis, object_window, photo_view
 from ca2t_core.joint_candidates import joint_candidates
 from ca2t_core.metrics import line_distance
 from ca2t_core.model.critic import DEFAULT_CRITIC_WEIGHTS, Critic
@@ -39,8 +39,11 @@ def example_scene(n=4096):
 
 
 def best_over_magnitudes(critic, photo, pts, moving, joint, pose, values):
-    views = [draw_hypothesis(pts, moving, MotionParams(joint.type, joint.axis, joint.origin, m), pose)
-             for m in values]
+    """The critic's best score of ``joint`` over the magnitudes ``values``, drawn in the photo's
+    window as refinement draws it."""
+    window = object_window(pts, pose)
+    views = [draw_hypothesis(pts, moving, MotionParams(joint.type, joint.axis, joint.origin, m), pose,
+                             window=window) for m in values]
     return float(critic.score(photo, np.stack(views)).max())
 
 
@@ -48,7 +51,7 @@ def test_the_shipped_critic_ranks_the_true_joint_of_a_rendered_sample_first():
     assert DEFAULT_CRITIC_WEIGHTS.is_file(), "the joint critic's weights are not installed"
     critic = Critic.load()
     image, pts, door, truth, pose = example_scene()
-    photo = photo_view(image)
+    photo = photo_view(image, window=object_window(pts, pose))
     true_score = best_over_magnitudes(critic, photo, pts, door, truth, pose, [truth.magnitude])
     cands = [c.motion for c in joint_candidates(pts[door], pts[~door])]
     # the hinge on the door's other vertical edge, turned either way, at any opening

@@ -14,7 +14,7 @@ listwise ranking loss). Adam; checkpoints (model, optimizer, step, time, RNG) wr
 every few minutes and at the end, ``--resume`` goes on from there; ``<stem>.log.jsonl`` beside
 the checkpoint records the settings, the loss and the validation ranking accuracy (share of the
 fixed validation groups of the O-split val images whose true hypothesis scores highest, and
-per kind of negative the share it beats).
+per kind of negative the share it beats), drawn at the end in ``<stem>.curve.png``.
 """
 from __future__ import annotations
 
@@ -329,7 +329,7 @@ def train_critic(args) -> None:
         state["step"] += 1
         bar.update(1)
         if state["step"] % 25 == 0:
-            write(event="step", step=state["step"], loss=float(loss), lr=lr,
+            write(event="step", step=state["step"], loss=float(loss.detach()), lr=lr,
                   seconds=round(time.perf_counter() - started, 1),
                   hypotheses_per_s=round(25 * IMAGES_PER_STEP * GROUP / max(draw_s + model_s, 1e-9), 1),
                   draw_share=round(draw_s / max(draw_s + model_s, 1e-9), 3))
@@ -343,7 +343,56 @@ def train_critic(args) -> None:
     state["val"] = validate(model, val)
     write(event="val", step=state["step"], **state["val"])
     ck = checkpoint(final=True)
+    draw_critic_curve(log_path, out.with_name(out.stem + ".curve.png"))
     print(f"critic: {state['step']} steps, validation top-1 {state['val']['val_top1']:.3f} -> {out}")
     if args.export_fp16:
         export_fp16(ck, args.export_fp16)
         print(f"fp16 weights: {args.export_fp16}")
+
+
+def draw_critic_curve(log_path, png_path, size=(900, 420)) -> None:
+    """The validation ranking accuracy (top-1 of 12, and the share of each kind of negative the
+    true hypothesis beats) and the smoothed loss over the steps of a critic training log (PIL)."""
+    from PIL import Image, ImageDraw
+    vals, losses = [], []
+    for line in Path(log_path).read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if rec.get("event") == "val":
+            vals.append(rec)
+        elif rec.get("event") == "step":
+            losses.append((rec["step"], rec["loss"]))
+    w, h = size
+    img = Image.new("RGB", size, "white")
+    d = ImageDraw.Draw(img)
+    left, right, top, bottom = 50, w - 170, 20, h - 40
+    d.rectangle([left, top, right, bottom], outline=(160, 160, 160))
+    if len(vals) >= 2:
+        x1 = max(vals[-1]["step"], 1)
+        sx = lambda x: left + x / x1 * (right - left)
+        sy = lambda v: bottom - v * (bottom - top)
+        for g in (0.25, 0.5, 0.75):
+            d.line([(left, sy(g)), (right, sy(g))], fill=(225, 225, 225))
+            d.text((10, sy(g) - 6), f"{g:.2f}", fill=(90, 90, 90))
+        series = [("val_top1", "top-1 of 12", (0, 0, 0))] + [
+            (f"val_beats_{k}", f"beats {k}", c) for k, c in zip(NEGATIVE_KINDS, [(31, 119, 180), (255, 127, 14),
+                                                                           (44, 160, 44), (214, 39, 40), (148, 103, 189)])]
+        for j, (key, name, colour) in enumerate(series):
+            pts = [(sx(r["step"]), sy(r[key])) for r in vals if r.get(key) is not None]
+            if len(pts) >= 2:
+                d.line(pts, fill=colour, width=3 if key == "val_top1" else 1)
+            d.text((right + 10, top + 15 * j), name, fill=colour)
+        if losses:
+            k = max(1, len(losses) // 60)
+            smooth = [(losses[i][0], float(np.mean([v for _, v in losses[i:i + k]]))) for i in range(0, len(losses), k)]
+            top_loss = math.log(GROUP)
+            d.line([(sx(s), sy(min(1.0, v / top_loss))) for s, v in smooth], fill=(170, 170, 170), width=1)
+            d.text((right + 10, top + 15 * len(series)), "loss / ln 12", fill=(150, 150, 150))
+        d.text((left, bottom + 10), "step 0", fill=(90, 90, 90))
+        d.text((right - 60, bottom + 10), f"step {x1}", fill=(90, 90, 90))
+    d.text((left + 5, top + 5), "joint critic: validation ranking", fill=(90, 90, 90))
+    tmp = Path(png_path).with_name(Path(png_path).name + ".tmp.png")
+    img.save(tmp)
+    os.replace(tmp, png_path)
