@@ -172,3 +172,29 @@ def test_refinement_can_score_against_the_label_masks(trained, tmp_path, monkeyp
     assert 0 <= table["ca2t"]["object_mask_iou"] <= 1 and 0 <= table["ca2t"]["part_mask_iou"] <= 1
     grey, _ = ev.evaluate(data, predictor, progress=False, grey=True)
     assert grey["ca2t"]["object_mask_iou"] is None
+
+
+def test_success_keys_and_the_oracle_rungs(trained, tmp_path):
+    """``success`` / ``@3`` / ``@10`` and ``candidate_recall`` are in the JSON for every method
+    where they apply; ``--oracle part`` makes the true moving parts the only set tried (Part =
+    100%), ``--oracle camera`` the true camera (pose right in every sample)."""
+    data_dir, ck = trained
+    from ca2t_core.cli import main
+    out = tmp_path / "o.json"
+    assert main(["evaluate", "--data", str(data_dir), "--checkpoint", str(ck), "--split", "all", "--json",
+                 str(out), "--max-samples", "4", "--no-progress", "--threads", "1", "--oracle", "part",
+                 "--oracle", "camera", "--critic", "none"]) == 0
+    table = json.loads(out.read_text())
+    row = table["ca2t"]
+    for key in ev.SUCCESS_KEYS:
+        assert 0.0 <= row[key] <= 1.0
+    assert row["success"] <= row["success_top3"] <= row["success_top10"]
+    assert 0.0 <= table["freqmot"]["success"] <= 1.0
+    assert row["part_acc"] == 1.0 and row["pose_acc30"] == 1.0
+    assert table["settings"]["oracle"] == ["camera", "part"] and table["settings"]["critic"] is None
+    # the network alone has one answer: its @3 and @10 are its @1
+    out2 = tmp_path / "raw.json"
+    assert main(["evaluate", "--data", str(data_dir), "--checkpoint", str(ck), "--split", "all", "--json",
+                 str(out2), "--max-samples", "4", "--no-progress", "--threads", "1", "--no-refine"]) == 0
+    raw = json.loads(out2.read_text())["ca2t"]
+    assert raw["success"] == raw["success_top3"] == raw["success_top10"]
