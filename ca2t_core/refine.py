@@ -181,7 +181,8 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     hyps = _render_and_compare(points, labels, hyps, true_pose or pose, targets, MAGNITUDE_GAIN[masks],
                                fixed_camera=true_pose is not None, prior_weight=PRIOR_WEIGHT[masks])
     if critic is not None and image is not None:
-        hyps = critic_rank(critic, image, points, labels, hyps)
+        hyps = critic_rank(critic, image, points, labels, hyps, CRITIC_RENDER_WEIGHT[masks],
+                           CRITIC_PRIOR_WEIGHT[masks])
     return _kept(hyps)
 
 
@@ -259,15 +260,19 @@ CRITIC_MAGNITUDES = {REVOLUTE: np.radians([20.0, 45.0, 80.0, 115.0]),
 # The critic checks render-and-compare's best this many (about 80 hypotheses an image; the true
 # one is among the best 40 by mask score in 85-90% of O-split val images, all of them: 93%).
 CRITIC_HYPOTHESES = 40
-# The ranking score: critic logit + this times the mask score, less this times the disagreement
-# with the network. Chosen on 60 O-split val images off the ladder's (the shipped critic's last
-# checkpoint but one; `ca2t evaluate`'s success@1): critic alone 41.7%, mask score alone 36.7%,
-# (render weight, prior weight) = (7, 0.5) 50.0% (top-3 60%); (3, 0.3) 43%, (5, 0.5) 48%, (10, 1.0) 38%.
-CRITIC_RENDER_WEIGHT = 7.0
-CRITIC_PRIOR_WEIGHT = 0.5
+# The ranking score: critic logit + a weight times the mask score, less a weight times the
+# disagreement with the network, by what the masks are. Chosen on O-split val images off the
+# ladder's (`ca2t evaluate`'s success@1). The model's masks (60 images, the shipped critic's last
+# checkpoint but one): critic alone 41.7%, mask score alone 36.7%, (render, prior) = (7, 0.5)
+# 50.0% (top-3 60%); (3, 0.3) 43%, (5, 0.5) 48%, (10, 1.0) 38%. Masks given from outside (50
+# images, true masks and camera, the shipped critic): mask score alone 76%, (7, 0.5) 68%,
+# (60, 0.1) 80%, (30, 0.1) 78%, (100, 0.1) 78%: a true mask says more than the critic.
+CRITIC_RENDER_WEIGHT = {"silhouette": 7.0, "model": 7.0, "given": 60.0}
+CRITIC_PRIOR_WEIGHT = {"silhouette": 0.5, "model": 0.5, "given": 0.1}
 
 
-def critic_rank(critic, image, points, labels, hyps: list) -> list:
+def critic_rank(critic, image, points, labels, hyps: list, render_weight: float = CRITIC_RENDER_WEIGHT["model"],
+                prior_weight: float = CRITIC_PRIOR_WEIGHT["model"]) -> list:
     """``hyps`` (render-and-compare's, each with its ``pose``) re-ranked by the joint critic.
 
     The best :data:`CRITIC_HYPOTHESES` are drawn at the camera of the best render-and-compare
@@ -308,7 +313,7 @@ def critic_rank(critic, image, points, labels, hyps: list) -> list:
         h.extra["critic"] = float(scores[best])
         h.motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, float(mags[best])).canonical()
         h.pose = camera
-        h.score = h.extra["critic"] + CRITIC_RENDER_WEIGHT * (h.render_score or 0.0) - CRITIC_PRIOR_WEIGHT * h.prior
+        h.score = h.extra["critic"] + render_weight * (h.render_score or 0.0) - prior_weight * h.prior
     hyps.sort(key=lambda h: -h.score)
     return hyps + rest_of
 
