@@ -89,6 +89,9 @@ def switch_type(motion: MotionParams, part_points) -> MotionParams:
     return MotionParams(REVOLUTE, motion.axis, motion.origin, sign * angle)
 
 
+BOX_KINDS = ("edge", "centre", "slide")
+
+
 def edge_joints(part_points, body_points, motion: MotionParams) -> list:
     """The lines of the part's box a joint of ``motion.type`` can use, one :class:`JointCandidate`
     each, in ``joint_candidates``' order (revolute: box edges, then centre lines; prismatic: the
@@ -100,8 +103,10 @@ def edge_joints(part_points, body_points, motion: MotionParams) -> list:
     part into the body less is kept, the way the part moves now when both pass; a line blocked both
     ways is left out, unless every line is (then each keeps its less blocked direction)."""
     magnitude = abs(motion.magnitude) or DEFAULT_MAGNITUDE[motion.type]
+    # The box's own lines only (the add-on's Snap to Part Edge walks them); the slab and
+    # attachment lines of joint_candidates are refinement's.
     cands = [c for c in joint_candidates(part_points, body_points, {motion.type: magnitude})
-             if c.motion.type == motion.type]
+             if c.motion.type == motion.type and c.kind in BOX_KINDS]
     lines = []
     for a, b in zip(cands[::2], cands[1::2]):  # joint_candidates lists each line + then -
         assert np.allclose(a.motion.axis, -b.motion.axis), "candidates come in direction pairs"
