@@ -20,9 +20,9 @@ per hypothesis at 64 px for 4096 points.
 """
 from __future__ import annotations
 
-import numpy as np
-
 from dataclasses import dataclass
+
+import numpy as np
 
 from .camera import CameraPose
 from .motion import MotionParams, apply_motion
