@@ -26,6 +26,7 @@ import numpy as np
 
 from .camera import CameraPose
 from .motion import MotionParams, apply_motion
+from .render_compare import splat_labels
 
 __all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "Window", "object_window", "draw_hypothesis", "photo_view",
            "rest_buffers"]
@@ -65,24 +66,8 @@ def _zbuffer(points, moving, pose: CameraPose, size: int, window: Window = Windo
     the nearest splatted point, in ``window``."""
     uv, depth = pose.project(points, 1, 1)
     uv = (uv - np.array([window.u0, window.v0])) * (size / window.side)
-    ok = np.isfinite(uv).all(1) & (depth > 0)
-    pad = SPLAT + 1
-    wide = size + 2 * pad
-    x = np.clip(np.floor(uv[ok, 0] - 0.5 * SPLAT), -pad, size + pad - 1 - SPLAT).astype(np.int64)
-    y = np.clip(np.floor(uv[ok, 1] - 0.5 * SPLAT), -pad, size + pad - 1 - SPLAT).astype(np.int64)
-    d = depth[ok].astype(np.float32)
-    order = np.argsort(-d, kind="stable")          # far first: nearer points overwrite
-    base = ((y + pad) * wide + (x + pad))[order]
-    value = np.where(np.asarray(moving, bool)[ok], 2, 1).astype(np.int8)[order]
-    r = np.arange(SPLAT + 1)
-    offsets = (r[:, None] * wide + r[None, :]).ravel()
-    idx = (base[:, None] + offsets[None]).ravel()
-    label = np.zeros(wide * wide, np.int8)
-    near = np.zeros(wide * wide, np.float32)
-    label[idx] = np.repeat(value, len(offsets))
-    near[idx] = np.repeat(d[order], len(offsets))
-    crop = (slice(pad, pad + size), slice(pad, pad + size))
-    return label.reshape(wide, wide)[crop], near.reshape(wide, wide)[crop]
+    # depth in float32 for the depth order, as the critic was trained
+    return splat_labels(uv, depth.astype(np.float32), moving, size, SPLAT, with_depth=True)
 
 
 def draw_hypothesis(points, moving, motion: MotionParams, pose: CameraPose, size: int = VIEW_SIZE,

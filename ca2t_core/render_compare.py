@@ -53,6 +53,16 @@ def render_masks(points, moving, pose: CameraPose, size: int = RENDER_SIZE,
     articulated points (``moving`` (N,) bool) seen by ``pose``; the nearest point wins a pixel.
     ``with_part=False`` skips the depth order (the part mask is then None)."""
     uv, depth = pose.project(points, size, size)
+    label, _ = splat_labels(uv, depth, moving, size, radius, by_depth=with_part)
+    return label > 0, (label == 2 if with_part else None)
+
+
+def splat_labels(uv, depth, moving, size: int, radius: int = SPLAT_RADIUS, by_depth: bool = True,
+                 with_depth: bool = False):
+    """(size, size) int8 labels (0 off, 1 static, 2 moving) of points at pixel coordinates ``uv``
+    (N, 2) with ``depth`` (N,) and ``moving`` (N,) bool, and with ``with_depth`` the (size, size)
+    float32 depth of the point that won each pixel (else None). ``by_depth=False`` skips the
+    depth order (any point may win a pixel: the silhouette alone)."""
     ok = np.isfinite(uv).all(1) & (depth > 0)
     # A splat of (radius + 1)^2 pixels starting at the nearest pixel corner: the silhouette
     # grows by radius / 2 pixels at its edges on average. The map has a border of ``pad``
@@ -64,16 +74,23 @@ def render_masks(points, moving, pose: CameraPose, size: int = RENDER_SIZE,
     y = np.clip(np.floor(uv[ok, 1] - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
     base = (y + pad) * wide + (x + pad)
     value = np.where(np.asarray(moving, bool)[ok], 2, 1).astype(np.int8)
-    if with_part:
-        order = np.argsort(-depth[ok], kind="stable")   # far first: nearer points overwrite
-        base, value = base[order], value[order]
+    d = depth[ok]
+    if by_depth:
+        order = np.argsort(-d, kind="stable")   # far first: nearer points overwrite
+        base, value, d = base[order], value[order], d[order]
     r = np.arange(0, radius + 1)
     offsets = (r[:, None] * wide + r[None, :]).ravel()
+    idx = (base[:, None] + offsets[None]).ravel()
     label = np.zeros(wide * wide, np.int8)
     # Repeated indices: the last (nearest) write wins.
-    label[(base[:, None] + offsets[None]).ravel()] = np.repeat(value, len(offsets))
-    label = label.reshape(wide, wide)[pad:pad + size, pad:pad + size]
-    return label > 0, (label == 2 if with_part else None)
+    label[idx] = np.repeat(value, len(offsets))
+    crop = (slice(pad, pad + size), slice(pad, pad + size))
+    near = None
+    if with_depth:
+        near = np.zeros(wide * wide, np.float32)
+        near[idx] = np.repeat(d.astype(np.float32), len(offsets))
+        near = near.reshape(wide, wide)[crop]
+    return label.reshape(wide, wide)[crop], near
 
 
 def downsample(mask, size: int = RENDER_SIZE) -> np.ndarray:
