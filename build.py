@@ -3,7 +3,9 @@
 
     python3 build.py setup            make .venv and install the project (and its pinned deps)
     python3 build.py demo             set up when needed, then run the main job on examples/
-    python3 build.py test [ARGS]      set up when needed, then run the test suite (ARGS go to pytest)
+    python3 build.py test [ARGS]      set up when needed, lint (ruff), then run the test suite (ARGS go
+                                      to pytest)
+    python3 build.py lint             ruff over the project, as the test command runs it
     python3 build.py test-bpy42 [ARGS]  the add-on tests again on Blender 4.2 LTS (bpy==4.2.23,
                                       in .venv-bpy42, which shares .venv's other packages)
     python3 build.py addon [--wheels DIR]   write dist/ca2t_articulation-<version>.zip
@@ -59,8 +61,17 @@ def setup(force: bool = False) -> None:
     STAMP.write_text(_requirements_hash())
 
 
+def lint() -> int:
+    """ruff (pyflakes, isort, pyupgrade, line length; configured in pyproject.toml) over the project."""
+    setup()
+    return subprocess.run([str(VENV / "bin" / "ruff"), "check", str(ROOT)], cwd=ROOT).returncode
+
+
 def test(pytest_args: list[str]) -> int:
     setup()
+    if lint():
+        print("ruff found the problems above; fix them (`ruff check --fix` sorts imports)", flush=True)
+        return 1
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     # -rs: the summary names every skipped test and why (a missing fixture, no blender binary)
     proc = subprocess.run([str(PY), "-m", "pytest", "-rs", *pytest_args], cwd=ROOT, env=env)
@@ -121,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("setup", help="create .venv and install everything")
     p.add_argument("--force", action="store_true", help="reinstall even when up to date")
     sub.add_parser("demo", help="set up when needed and run the demo on examples/")
-    sub.add_parser("test", help="set up when needed and run the test suite", add_help=False)
+    sub.add_parser("test", help="set up when needed, lint and run the test suite", add_help=False)
+    sub.add_parser("lint", help="ruff over the project (part of test)")
     sub.add_parser("test-bpy42", help="the add-on tests on Blender 4.2 LTS (bpy 4.2)", add_help=False)
     p = sub.add_parser("addon", help="build the Blender extension zip into dist/")
     p.add_argument("--wheels", help="folder of wheels to bundle for offline machines")
@@ -133,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         return demo()
     if args.command == "test":
         return test(rest)
+    if args.command == "lint":
+        return lint()
     if args.command == "test-bpy42":
         return test_bpy42(rest)
     if args.command == "addon":

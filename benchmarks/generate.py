@@ -13,7 +13,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from ca2t_core.procedural import generate  # noqa: E402
+from ca2t_core.data.procedural import generate  # noqa: E402
 
 
 def main() -> None:
@@ -30,7 +30,7 @@ def main() -> None:
           f"triangles (max {max(tris)})")
     print(f"objects/s: {args.count / t_mem:.1f}")
 
-    from ca2t_core.partnet import write_object
+    from ca2t_core.formats.partnet import write_object
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

@@ -46,7 +46,8 @@ def main():
     ap.add_argument("--untrained-preset", default=None, help="time a freshly initialised model of this preset")
     ap.add_argument("--repeats", type=int, default=20)
     ap.add_argument("--threads", type=int, default=None)
-    ap.add_argument("--pseudo-parts", action="store_true", help="let the predictor find the parts (connected components)")
+    ap.add_argument("--pseudo-parts", action="store_true",
+                    help="let the predictor find the parts (connected components)")
     args = ap.parse_args()
     import numpy as np
     import torch

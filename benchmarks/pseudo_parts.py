@@ -18,7 +18,8 @@ GOAL_S = 5.0
 
 def main() -> int:
     import numpy as np
-    from ca2t_core.pseudo_parts import pseudo_parts
+
+    from ca2t_core.geometry.pseudo_parts import pseudo_parts
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--faces", type=int, default=1_000_000)
     p.add_argument("--repeats", type=int, default=3)

@@ -1,11 +1,12 @@
 """Rendering throughput: procedural objects, 224 x 224, Workbench, ground truth included.
 
-    .venv/bin/python benchmarks/render.py [--objects 10] [--per-object 20] [--jobs 1 2] [--blender PATH | --use-bpy-module]
+    .venv/bin/python benchmarks/render.py [--objects 10] [--per-object 20] [--jobs 1 2]
+        [--blender PATH | --use-bpy-module]
 
-Generates the objects (the procedural generator, as ``ca2t generate`` does), then times ``ca2t render`` end to end for each
-``--jobs`` value into a fresh folder: Blender start-up, scene building, every image, its JSON,
-the per-object point files and ``splits.json``. Prints one ``images/s: X`` line per run, the
-last for the most processes.
+Generates the objects (the procedural generator, as ``ca2t generate`` does), then times
+``ca2t render`` end to end for each ``--jobs`` value into a fresh folder: Blender start-up, scene
+building, every image, its JSON, the per-object point files and ``splits.json``. Prints one
+``images/s: X`` line per run, the last for the most processes.
 """
 from __future__ import annotations
 
@@ -20,8 +21,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from ca2t_core.partnet import write_object  # noqa: E402
-from ca2t_core.procedural.generator import generate  # noqa: E402
+from ca2t_core.data.procedural.generator import generate  # noqa: E402
+from ca2t_core.formats.partnet import write_object  # noqa: E402
 
 
 def main(argv=None) -> int:

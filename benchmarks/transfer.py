@@ -86,8 +86,8 @@ def main(argv=None) -> int:
     if args.batch:
         return batch_vs_processes(args)
 
-    import bpy
     import addon_utils  # (only importable once bpy is)
+    import bpy
 
     from ca2t_core.model.predictor import DEFAULT_WEIGHTS, Predictor
     tmp = Path(tempfile.mkdtemp(prefix="ca2t_bench_"))
@@ -150,8 +150,8 @@ def batch_vs_processes(args) -> int:
 
     from PIL import Image
 
-    from ca2t_core.articulated import Mesh
-    from ca2t_core.objfile import write_obj
+    from ca2t_core.formats.objfile import write_obj
+    from ca2t_core.geometry.articulated import Mesh
     tmp = Path(tempfile.mkdtemp(prefix="ca2t_bench_batch_"))
     v, f = test_mesh(args.faces[0])
     # OBJ files are Y up: (x, y, z) of the canonical frame is written (x, z, -y).

@@ -1,6 +1,6 @@
 """The bpy side of applying a prediction: read the mesh, split the part, pivot, keyframe, revert.
 
-Everything that is not moving data in and out of Blender is in ``ca2t_core.articulation_plan``.
+Everything that is not moving data in and out of Blender is in ``ca2t_core.editing.articulation_plan``.
 The operators (``operators.py``) call these functions; so do the tests, through the operators.
 
 Frames: the mesh is read with modifiers applied (evaluated depsgraph) and put into world space
@@ -12,38 +12,22 @@ values and the part ends where it was in the world.
 """
 from __future__ import annotations
 
-import contextlib
 import json
 from dataclasses import dataclass
-from typing import Optional
 
 import bmesh
 import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ca2t_core import articulation_plan as plan
+from ca2t_core.editing import articulation_plan as plan
 from ca2t_core.errors import InputError
-from ca2t_core.motion import MotionParams
+from ca2t_core.geometry.motion import MotionParams
+
+from . import records
+from .records import suspended_updates
 
 CANDIDATE_ATTRIBUTE = "ca2t_candidate"  # FACE int attribute: candidate part of joined objects
-
-_suspend = 0
-
-
-def updates_suspended() -> bool:
-    return _suspend > 0
-
-
-@contextlib.contextmanager
-def suspended_updates():
-    """Property writes inside do not re-key (we set many at once and re-key once)."""
-    global _suspend
-    _suspend += 1
-    try:
-        yield
-    finally:
-        _suspend -= 1
 
 
 def _np(matrix) -> np.ndarray:
@@ -109,7 +93,7 @@ class SourceMesh:
     triangles: np.ndarray
     tri_polygon: np.ndarray
     tri_area: np.ndarray
-    candidates: Optional[np.ndarray]
+    candidates: np.ndarray | None
     n_polygons: int
 
 
@@ -203,10 +187,10 @@ def hide_merged(body, others) -> None:
 
 def load_image_array(path: str) -> np.ndarray:
     """(S, S, 3) uint8 RGB of the reference photo through the project's one image loader
-    (``ca2t_core.image_io.load_photo``: EXIF orientation, transparency on grey, 16-bit as
+    (``ca2t_core.formats.image_io.load_photo``: EXIF orientation, transparency on grey, 16-bit as
     display values, padded to a square). Blender's own loader is not used: it ignores EXIF and
     reads 16-bit files as linear floats."""
-    from ca2t_core.image_io import load_photo
+    from ca2t_core.formats.image_io import load_photo
     path = bpy.path.abspath(path or "")
     if not path:
         raise InputError("no reference image: pick the photo of the object with its part moved")
@@ -400,8 +384,7 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
             obj.ca2t.role = role
             obj.ca2t.body = body
     rekey(body, context.scene)
-    from . import joints
-    joints.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
+    records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
     return part
 
 
@@ -527,7 +510,7 @@ def rekey(body, scene) -> None:
 # ---- revert ----------------------------------------------------------------------------------
 
 
-def result_body(obj) -> Optional[bpy.types.Object]:
+def result_body(obj) -> bpy.types.Object | None:
     """The body of the transfer ``obj`` belongs to (itself, its part or its arrow), or None."""
     if obj is None:
         return None
@@ -586,8 +569,8 @@ def revert(body) -> None:
 def resplit(context, body, moving) -> bpy.types.Object:
     """Split again with the candidate parts ``moving`` (P,) bool chosen by the user, keeping the
     (possibly edited) motion; no network run. The stored prediction stays the network's."""
-    from ca2t_core.camera import CameraPose
-    from ca2t_core.frame import Normalization
+    from ca2t_core.geometry.camera import CameraPose
+    from ca2t_core.geometry.frame import Normalization
     from ca2t_core.model.predictor import Prediction  # numpy-only module level: no torch needed
     r = body.ca2t
     d = unpack_prediction(r.prediction_json)
@@ -622,8 +605,8 @@ def resplit(context, body, moving) -> bpy.types.Object:
 
 def predicted_camera_matrix(body) -> np.ndarray:
     """(4, 4) world matrix of the predicted camera stored on ``body``."""
-    from ca2t_core.camera import CameraPose
-    from ca2t_core.frame import Normalization
+    from ca2t_core.geometry.camera import CameraPose
+    from ca2t_core.geometry.frame import Normalization
     r = body.ca2t
     pose = CameraPose(r.azimuth, r.elevation, r.inplane, r.fov, r.cam_distance)
     return plan.camera_matrix_world(pose, Normalization(tuple(r.norm_center), r.norm_scale))
@@ -632,7 +615,7 @@ def predicted_camera_matrix(body) -> np.ndarray:
 def match_camera(context, body) -> bpy.types.Object:
     """A camera at the predicted pose and FOV, the reference image as its background; made the
     scene camera. Reuses the body's camera when it has one."""
-    from ca2t_core.camera import CameraPose
+    from ca2t_core.geometry.camera import CameraPose
     r = body.ca2t
     cam = r.camera
     if cam is None or cam.type != "CAMERA":

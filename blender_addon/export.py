@@ -5,8 +5,8 @@ animation sampled every frame so the file plays the same motion as the keys; eac
 action, so the file holds one named animation per joint. URDF and MJCF: the body and the parts at
 rest as an ``ArticulatedObject`` with one joint per part (``articulation_plan.articulated_joints``),
 limits from rest to the predicted magnitude (not the animation's Amount), written by
-``ca2t_core.urdf_export`` (Blender's frame by default, or the PartNet-Mobility layout the project's
-loader reads) and ``ca2t_core.mjcf_export``.
+``ca2t_core.formats.urdf_export`` (Blender's frame by default, or the PartNet-Mobility layout the project's
+loader reads) and ``ca2t_core.formats.mjcf_export``.
 """
 from __future__ import annotations
 
@@ -15,11 +15,11 @@ import os
 import bpy
 import numpy as np
 
-from ca2t_core import articulation_plan as plan
-from ca2t_core.articulated import Material, Mesh
+from ca2t_core.editing import articulation_plan as plan
 from ca2t_core.errors import InputError
+from ca2t_core.geometry.articulated import Material, Mesh
 
-from . import apply, joints
+from . import joints
 
 
 def export_gltf(context, body, path: str) -> str:
@@ -111,7 +111,7 @@ def result_object(body):
     """The transfer result of ``body`` as an ``ArticulatedObject`` at rest, one joint per part, in
     the frame the first joint is stored in (the world when Transfer ran), joint limits from rest to
     each predicted (or edited) magnitude."""
-    from ca2t_core.motion import MotionParams
+    from ca2t_core.geometry.motion import MotionParams
     r = body.ca2t
     if r.part is None:
         raise InputError("nothing to export: run Transfer Articulation first")
@@ -138,7 +138,7 @@ def export_urdf(context, body, folder: str, overwrite: bool = False, frame: str 
     """Write the result as a URDF folder at ``folder`` (``frame``: ``"blender"``, model.urdf in
     Blender's frame, or ``"partnet"``, the PartNet-Mobility layout); ``overwrite`` replaces an
     existing folder. Returns the folder."""
-    from ca2t_core.urdf_export import write_urdf
+    from ca2t_core.formats.urdf_export import write_urdf
     folder = bpy.path.abspath(folder)
     write_urdf(result_object(body), folder, frame=frame, overwrite=overwrite)
     return folder
@@ -146,7 +146,7 @@ def export_urdf(context, body, folder: str, overwrite: bool = False, frame: str 
 
 def export_mjcf(context, body, folder: str, overwrite: bool = False) -> str:
     """Write the result as an MJCF folder (``model.xml``, ``meshes/``) at ``folder``."""
-    from ca2t_core.mjcf_export import write_mjcf
+    from ca2t_core.formats.mjcf_export import write_mjcf
     folder = bpy.path.abspath(folder)
     write_mjcf(result_object(body), folder, overwrite=overwrite)
     return folder

@@ -74,12 +74,12 @@ def next_index(body) -> int:
 
 def use_hypothesis(context, body, index: int) -> dict:
     """Put stored hypothesis ``index`` on the joint ``body``'s fields hold; returns it."""
-    from ca2t_core import articulation_plan as plan
-    from ca2t_core.camera import CameraPose
-    from ca2t_core.frame import Normalization
-    from ca2t_core.motion import MotionParams
+    from ca2t_core.editing import articulation_plan as plan
+    from ca2t_core.geometry.camera import CameraPose
+    from ca2t_core.geometry.frame import Normalization
+    from ca2t_core.geometry.motion import MotionParams
 
-    from . import apply, joints
+    from . import apply, records
     r = body.ca2t
     if r.part is None:
         raise InputError(f"the part of '{body.name}' was deleted: Revert, then run Transfer again")
@@ -97,7 +97,7 @@ def use_hypothesis(context, body, index: int) -> dict:
     d.update(motion=motion.to_dict(), motion_normalized=normalized.to_dict(), pose=pose.to_dict(),
              active_hypothesis=int(index))
     parts = _parts_of(h, len(r.parts))
-    with apply.suspended_updates():
+    with records.suspended_updates():
         r.prediction_json = json.dumps(d)
         r.motion_type, r.axis, r.magnitude, r.pivot = motion.type, motion.axis, motion.magnitude, motion.origin
         r.azimuth, r.elevation, r.inplane = pose.azimuth, pose.elevation, pose.inplane
@@ -107,8 +107,8 @@ def use_hypothesis(context, body, index: int) -> dict:
     else:
         part = r.part
         local = np.array([v.co for v in part.data.vertices]) + np.array(r.mesh_pivot)
-        with apply.suspended_updates():
+        with records.suspended_updates():
             r.pivot = plan.pivot_point(motion, local)
         apply.rekey(body, context.scene)
-    joints.store_active(body)
+    records.store_active(body)
     return h

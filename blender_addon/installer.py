@@ -67,7 +67,7 @@ class CommandRunner:
     def pid(self):
         return self._proc.pid if self._proc is not None else None
 
-    def start(self) -> "CommandRunner":
+    def start(self) -> CommandRunner:
         if self.state != "ready":
             raise RuntimeError(f"the runner is {self.state}, not ready")
         self.state = "running"

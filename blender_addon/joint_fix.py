@@ -8,7 +8,7 @@ the part or the body (Edit Mode, or the selection kept on the mesh); ``object.ca
 turns a hinge into a slide along the same axis and back, the magnitude converted. Each is one
 undo step and acts on the joint the panel edits: pivot, keys and axis arrow follow
 (``apply.rekey``), like Flip and Reset. What the new joint is comes from
-``ca2t_core.joint_edit``; this module only reads the meshes and writes the fields.
+``ca2t_core.editing.joint_edit``; this module only reads the meshes and writes the fields.
 
 Frames: the joint fields are in the part's parent space (the world frame at Transfer time,
 ``apply``'s docstring); every point read here is brought into that frame first.
@@ -19,12 +19,12 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty
 
-from ca2t_core import articulation_plan as plan
-from ca2t_core import joint_edit
+from ca2t_core.editing import articulation_plan as plan
+from ca2t_core.editing import joint_edit
 from ca2t_core.errors import CA2TError, InputError
-from ca2t_core.motion import MotionParams
+from ca2t_core.geometry.motion import MotionParams
 
-from . import apply, joints
+from . import apply, joints, records
 
 EDGE_SAMPLES = 4000  # surface samples of the body for the penetration test (the part gets a quarter)
 BODY_VERTICES = 20000  # at most about this many of the body's vertices join them
@@ -63,11 +63,11 @@ def _world_rest_matrix(body, obj) -> np.ndarray:
 def _store(body, scene, motion: MotionParams, pivot) -> None:
     """Write ``motion`` (parent space) and ``pivot`` into the edited joint and re-key once."""
     r = body.ca2t
-    with apply.suspended_updates():
+    with records.suspended_updates():
         r.motion_type, r.axis, r.magnitude = motion.type, motion.axis, motion.magnitude
         r.pivot = np.asarray(pivot, dtype=np.float64)
     apply.rekey(body, scene)
-    joints.store_active(body)
+    records.store_active(body)
 
 
 def _fmt(v) -> str:
@@ -141,8 +141,8 @@ class OBJECT_OT_ca2t_snap_edge(_FixOperator, bpy.types.Operator):
     bl_label = "Snap to Part Edge"
 
     def fix(self, context, body) -> str:
-        from ca2t_core.frame import Normalization
-        from ca2t_core.sampling import sample_surface
+        from ca2t_core.geometry.frame import Normalization
+        from ca2t_core.geometry.sampling import sample_surface
         r = body.ca2t
         to_frame = _parent_space(body, r.part)
         part_v = _part_rest(body)

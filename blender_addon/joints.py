@@ -18,63 +18,21 @@ import dataclasses
 import bpy
 import numpy as np
 
-from ca2t_core import articulation_plan as plan
+from ca2t_core.editing import articulation_plan as plan
 from ca2t_core.errors import InputError
 
-# The per-joint fields of CA2T_Result (and of CA2T_Joint); ``parts`` is copied item by item.
-JOINT_FIELDS = ("part", "arrow", "mesh_pivot", "motion_type", "axis", "pivot", "magnitude",
-                "image_path", "prediction_json", "azimuth", "elevation", "inplane", "fov",
-                "cam_distance", "norm_center", "norm_scale")
-PART_FIELDS = ("index", "probability", "movable_share", "moving", "faces")
-
-
-def _copy(src, dst) -> None:
-    for name in JOINT_FIELDS:
-        value = getattr(src, name)
-        if not isinstance(value, (str, int, float, bpy.types.ID)) and value is not None:
-            value = tuple(value)
-        setattr(dst, name, value)
-    dst.parts.clear()
-    for item in src.parts:
-        new = dst.parts.add()
-        for name in PART_FIELDS:
-            setattr(new, name, getattr(item, name))
-
-
-def store_active(body) -> None:
-    """Write the body's edited joint back into its record (adding the record of a result made
-    before joints were listed)."""
-    from . import apply
-    r = body.ca2t
-    if r.part is None:
-        return
-    with apply.suspended_updates():
-        if not len(r.joints):
-            r.joints.add()
-            r.loaded_joint = r.active_joint = 0
-        _copy(r, r.joints[min(r.loaded_joint, len(r.joints) - 1)])
-
-
-def add_record(body) -> None:
-    """Record the body's fields (a part just split off) as a new joint and make it the edited one."""
-    from . import apply
-    r = body.ca2t
-    with apply.suspended_updates():
-        item = r.joints.add()
-        _copy(r, item)
-        item.name = f"joint_{len(r.joints)}"
-        r.loaded_joint = r.active_joint = len(r.joints) - 1
+from . import apply
+from .records import copy_record, store_active, suspended_updates
 
 
 def load_joint(body, index: int, scene) -> None:
     """Make joint ``index`` the one the panel edits (its keys are untouched)."""
-    from . import apply
     r = body.ca2t
     if not 0 <= index < len(r.joints):
         raise InputError(f"there is no joint {index + 1}; the object has {len(r.joints)}")
     store_active(body)
-    with apply.suspended_updates():
-        _copy(r.joints[index], r)
+    with suspended_updates():
+        copy_record(r.joints[index], r)
         r.loaded_joint = r.active_joint = index
     apply.rekey(body, scene)
 
@@ -123,9 +81,8 @@ def add_joint(context, body, image, image_path: str, predictor, seed: int = 0):
     The network sees the body and every earlier part at rest; each earlier part is one candidate
     that is excluded from moving, so the new part comes from the body's faces only. Returns the
     new part object."""
-    from ca2t_core.pseudo_parts import pseudo_parts
+    from ca2t_core.geometry.pseudo_parts import pseudo_parts
 
-    from . import apply
     r = body.ca2t
     if r.role != "BODY" or r.part is None:
         raise InputError("run Transfer Articulation first; Add Joint adds a part to its result")
@@ -165,7 +122,7 @@ def add_joint(context, body, image, image_path: str, predictor, seed: int = 0):
     original, hidden = r.original_mesh, r.hidden_modifiers
     before = body.data
     part = apply.apply_prediction(context, body, source, prediction, image_path)
-    with apply.suspended_updates():
+    with suspended_updates():
         r.original_mesh, r.hidden_modifiers = original, hidden
     if before is not original:
         before.use_fake_user = False

@@ -19,7 +19,7 @@ from bpy_extras.io_utils import ExportHelper
 
 from ca2t_core.errors import CA2TError, InputError
 
-from . import apply, export, preferences
+from . import apply, export, preferences, records
 
 _PREDICTORS: dict = {}
 
@@ -323,8 +323,8 @@ class OBJECT_OT_ca2t_reset(_ResultOperator, bpy.types.Operator):
 
         import numpy as np
 
-        from ca2t_core import articulation_plan as plan
-        from ca2t_core.motion import MotionParams
+        from ca2t_core.editing import articulation_plan as plan
+        from ca2t_core.geometry.motion import MotionParams
         body = self.body(context)
         r = body.ca2t
         part = r.part
@@ -336,7 +336,7 @@ class OBJECT_OT_ca2t_reset(_ResultOperator, bpy.types.Operator):
                   or not np.isclose(r.magnitude, motion.magnitude))
         # The pivot goes back to the point of the predicted axis next to the part.
         local = np.array([v.co for v in part.data.vertices]) + np.array(r.mesh_pivot)
-        with apply.suspended_updates():
+        with records.suspended_updates():
             r.motion_type, r.axis, r.magnitude = motion.type, motion.axis, motion.magnitude
             r.pivot = plan.pivot_point(motion, local)
         apply.rekey(body, context.scene)
@@ -474,5 +474,6 @@ class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
 
 
 classes = (OBJECT_OT_ca2t_transfer, OBJECT_OT_ca2t_revert, OBJECT_OT_ca2t_flip,
-           OBJECT_OT_ca2t_reset, OBJECT_OT_ca2t_next_hypothesis, OBJECT_OT_ca2t_toggle_part, OBJECT_OT_ca2t_match_camera,
+           OBJECT_OT_ca2t_reset, OBJECT_OT_ca2t_next_hypothesis, OBJECT_OT_ca2t_toggle_part,
+           OBJECT_OT_ca2t_match_camera,
            EXPORT_SCENE_OT_ca2t_gltf, EXPORT_SCENE_OT_ca2t_urdf)

@@ -99,7 +99,7 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
     bl_label = "Hypotheses"
 
     def draw(self, context):
-        from ca2t_core.refine import hypothesis_label, hypothesis_score_text
+        from ca2t_core.refinement.refine import hypothesis_label, hypothesis_score_text
 
         from . import hypotheses
         body = apply.result_body(context.active_object)

@@ -88,7 +88,7 @@ def render_overview(context, body, path: str, size=(960, 640), azimuth: float = 
                     elevation: float = 22.0, frame: int = None) -> str:
     """A viewport-like figure: the body, the split part (highlighted) in its moved state, a ghost
     of the part at rest and the axis arrow at the pivot, from a 3/4 view. Writes ``path``."""
-    from ca2t_core.camera import CameraPose, fit_distance
+    from ca2t_core.geometry.camera import CameraPose, fit_distance
     scene = context.scene
     r = body.ca2t
     part, arrow = r.part, r.arrow

@@ -15,21 +15,29 @@ so the keyframes always show what the panel says.
 """
 
 import bpy
-from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
-                       FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
 
-from . import apply
+from . import apply, records
 
 
 def _rekey(self, context):
     body = self.id_data
-    if apply.updates_suspended() or self.role != "BODY":
+    if records.updates_suspended() or self.role != "BODY":
         return
     apply.rekey(body, context.scene)
 
 
 def _rekey_scene(self, context):
-    if apply.updates_suspended():
+    if records.updates_suspended():
         return
     for obj in context.scene.objects:
         if obj.ca2t.role == "BODY":
@@ -50,7 +58,7 @@ def _load_image(self, context):
     if not path:
         return
     try:
-        from ca2t_core.image_io import check_size, read_image
+        from ca2t_core.formats.image_io import check_size, read_image
         check_size(read_image(path), path)
     except Exception:  # noqa: BLE001 - unreadable: leave no trace, Transfer says what is wrong
         return
@@ -78,7 +86,7 @@ class CA2T_PartProbability(bpy.types.PropertyGroup):
 
 def _switch_joint(self, context):
     """Picking another joint in the list loads it into the fields the panel edits."""
-    if apply.updates_suspended() or self.role != "BODY":
+    if records.updates_suspended() or self.role != "BODY":
         return
     from . import joints
     joints.load_joint(self.id_data, self.active_joint, context.scene)

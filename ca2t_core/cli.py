@@ -18,8 +18,8 @@ from pathlib import Path
 from .errors import CA2TError, InputError
 
 COMMANDS = {
-    "generate": ("ca2t_core.procedural.command", "write procedural articulated objects"),
-    "render": ("ca2t_core.render_driver", "render a training/evaluation set with Blender"),
+    "generate": ("ca2t_core.data.procedural.command", "write procedural articulated objects"),
+    "render": ("ca2t_core.data.render_driver", "render a training/evaluation set with Blender"),
     "train": ("ca2t_core.model.train", "train CA2T-Net"),
     "train-critic": ("ca2t_core.model.critic_train", "train the joint critic that checks hypotheses against the photo"),
     "evaluate": ("ca2t_core.model.evaluate", "evaluate CA2T-Net, RandMot and FreqMot (Table 2)"),

@@ -85,8 +85,9 @@ def row_folder(out: Path, row: int, mesh) -> Path:
 def run_batch(args, transfer, load_predictor) -> int:
     """The batch of ``args`` (the ``ca2t transfer`` options); ``transfer`` is the one-object path
     (``ca2t_headless.transfer.transfer``), ``load_predictor()`` loads the model once."""
-    from ca2t_core.render_plan import parse_shard
     from tqdm import tqdm
+
+    from ca2t_core.data.render_plan import parse_shard
     shard = parse_shard(args.shard) if args.shard else (0, 1)
     out = Path(args.out)
     if out.exists() and not out.is_dir():

@@ -77,8 +77,8 @@ def write_preview(summary: dict, photo: Path, path: Path) -> Path:
 
 def compare(prediction: dict, meta: dict) -> str:
     """Predicted vs rendered: type, axis angle, magnitude, pose angles (text lines)."""
-    from ca2t_core.camera import CameraPose, rotation_error_deg
-    from ca2t_core.motion import MotionParams
+    from ca2t_core.geometry.camera import CameraPose, rotation_error_deg
+    from ca2t_core.geometry.motion import MotionParams
     p = MotionParams.from_dict(prediction["motion"]).canonical()
     t = MotionParams.from_dict(meta["motion"]).canonical()
     axis_err = math.degrees(math.acos(float(np.clip(p.axis @ t.axis, -1.0, 1.0))))

@@ -221,9 +221,9 @@ def check_mesh(mesh, up="auto") -> None:
     if suffix not in MESH_SUFFIXES:
         raise InputError(f"{path}: unsupported mesh format {suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
     if suffix in (".glb", ".gltf") and up == "z":
-        raise InputError(f"--up z: glTF files are +Y up by the format's definition; leave --up out")
+        raise InputError("--up z: glTF files are +Y up by the format's definition; leave --up out")
     if suffix == ".obj":
-        from ca2t_core.objfile import check_obj_numbers
+        from ca2t_core.formats.objfile import check_obj_numbers
         check_obj_numbers(path)
 
 

@@ -26,12 +26,12 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from ca2t_core.articulated import Mesh  # noqa: E402
-from ca2t_core.articulation_plan import camera_matrix_world  # noqa: E402
-from ca2t_core.camera import CameraPose, fit_distance  # noqa: E402
-from ca2t_core.frame import Normalization, canonical_to_partnet  # noqa: E402
-from ca2t_core.objfile import write_mtl, write_obj  # noqa: E402
-from ca2t_core.procedural import generate_object  # noqa: E402
+from ca2t_core.data.procedural import generate_object  # noqa: E402
+from ca2t_core.editing.articulation_plan import camera_matrix_world  # noqa: E402
+from ca2t_core.formats.objfile import write_mtl, write_obj  # noqa: E402
+from ca2t_core.geometry.articulated import Mesh  # noqa: E402
+from ca2t_core.geometry.camera import CameraPose, fit_distance  # noqa: E402
+from ca2t_core.geometry.frame import Normalization, canonical_to_partnet  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -144,7 +144,7 @@ def ground_plane(scene):
     return ob
 
 
-def photo_light(lights: "CyclesLights", given: dict) -> None:
+def photo_light(lights: CyclesLights, given: dict) -> None:
     """Environment-like light: a brighter, slightly tinted world on top of the suns."""
     a = float(given["ambient"])
     lights.background.inputs["Color"].default_value = (0.35 + a, 0.37 + a, 0.42 + a, 1.0)

@@ -6,7 +6,7 @@ Run with the bpy module or inside Blender:
     blender -b -P render_scripts/object_sheet.py -- --objects DIR --out sheet.png
     .venv/bin/python render_scripts/object_sheet.py --generate 24 --seed 1 --out sheet.png
 
-Objects come from object folders (``ca2t_core.partnet.load_object``) or, with ``--generate``,
+Objects come from object folders (``ca2t_core.formats.partnet.load_object``) or, with ``--generate``,
 straight from the procedural generator. In every tile the largest moving part is opened to
 ``--open`` of its joint range (and the second largest a little, when there is one, so double
 doors show which door moves); the category and the moved link's label are written under it.
@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from ca2t_core.frame import Normalization  # noqa: E402
+from ca2t_core.geometry.frame import Normalization  # noqa: E402
 
 
 def parse_args():
@@ -51,7 +51,7 @@ def parse_args():
 def load_objects(args) -> list:
     n = args.columns * args.rows
     if args.generate:
-        from ca2t_core.procedural import CATEGORIES, generate
+        from ca2t_core.data.procedural import CATEGORIES, generate
         if args.category:
             # one row per category, from the seed's stream (every len(CATEGORIES)-th object)
             out = []
@@ -61,7 +61,7 @@ def load_objects(args) -> list:
                         for k in range(min(args.columns, args.generate))]
             return out[:n]
         return list(generate(min(n, args.generate), args.seed))
-    from ca2t_core.partnet import load_object
+    from ca2t_core.formats.partnet import load_object
     folders = sorted(d for d in os.listdir(args.objects) if os.path.isdir(os.path.join(args.objects, d)))
     return [load_object(os.path.join(args.objects, d)) for d in folders[:n]]
 

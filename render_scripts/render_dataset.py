@@ -9,7 +9,7 @@ Also runs in a plain Python that has the ``bpy`` module (``python render_dataset
 
 Per object the scene is built once; per image only the camera, the moving links' matrix, the
 material colours, the lights and the background change. What each image shows is decided by
-``ca2t_core.render_plan`` from ``(seed, object, index)``; this file only carries it out.
+``ca2t_core.data.render_plan`` from ``(seed, object, index)``; this file only carries it out.
 
 Progress goes to stdout as lines starting with ``@ca2t`` (read by ``ca2t render``):
 ``@ca2t done <id>``, ``@ca2t existing <count>``, ``@ca2t failed <object>\\t<message>``.
@@ -32,15 +32,14 @@ for p in (ROOT, HERE):  # ca2t_core (numpy-only modules) and the sibling render_
         sys.path.insert(0, p)
 
 import bpy  # noqa: E402
-
-from ca2t_core import render_plan as rp  # noqa: E402
-from ca2t_core.config import Config  # noqa: E402
-from ca2t_core.errors import CA2TError  # noqa: E402
-
 import look  # noqa: E402
 import renderer  # noqa: E402
 import scene as scene_mod  # noqa: E402
 import writer  # noqa: E402
+
+from ca2t_core.config import Config  # noqa: E402
+from ca2t_core.data import render_plan as rp  # noqa: E402
+from ca2t_core.errors import CA2TError  # noqa: E402
 
 PROTOCOL = "@ca2t"
 
@@ -120,7 +119,7 @@ def finish_sample(samples_dir: str, prepared, plan, rgba, render_info: dict, mas
 def render_objects(args) -> list:
     """Render every unfinished sample of this process's objects; returns [(object, message)]
     for the objects that could not be rendered."""
-    from ca2t_core.partnet import load_object
+    from ca2t_core.formats.partnet import load_object
 
     config = dataclasses.replace(Config(), resolution=args.resolution,
                                  magnitude_range=tuple(args.magnitude_range),

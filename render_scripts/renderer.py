@@ -11,7 +11,6 @@ import os
 
 import bpy
 import numpy as np
-
 from writer import read_tga
 
 ENGINES = {"workbench": "BLENDER_WORKBENCH", "cycles": "CYCLES"}

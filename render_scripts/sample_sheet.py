@@ -24,8 +24,8 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from ca2t_core.camera import CameraPose  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
+from ca2t_core.geometry.camera import CameraPose  # noqa: E402
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ def _matrix(m: np.ndarray) -> mathutils.Matrix:
 
 
 class Camera:
-    """The scene camera; ``set_pose`` takes a ``ca2t_core.camera.CameraPose``."""
+    """The scene camera; ``set_pose`` takes a ``ca2t_core.geometry.camera.CameraPose``."""
 
     def __init__(self, scene):
         data = bpy.data.cameras.new("ca2t_camera")

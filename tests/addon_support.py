@@ -31,8 +31,8 @@ def tiny_checkpoint(path, seed: int = 0) -> Path:
 def cabinet(seed: int = 0, door_width: float = 0.5):
     """A cabinet body with a door and a drawer front: an ``ArticulatedObject`` (canonical frame,
     raw units) from the project's procedural primitives; links body, door, drawer."""
-    from ca2t_core.articulated import ArticulatedObject, Joint, Link, Material
-    from ca2t_core.procedural.primitives import box
+    from ca2t_core.data.procedural.primitives import box
+    from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Material
     wood = Material("wood", (0.55, 0.35, 0.2), 0.6)
     paint = Material("paint", (0.2, 0.4, 0.7), 0.4)
     body = box([-0.5, -0.3, 0.0], [0.5, 0.3, 1.2], wood)

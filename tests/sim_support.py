@@ -30,7 +30,7 @@ def parse_urdf(path):
 def urdf_link_vertices(robot, link: str, cfg: dict) -> np.ndarray:
     """(N, 3) world vertices of ``link``'s visual meshes with the joints at ``cfg`` (yourdfpy's
     forward kinematics, the file's own mesh)."""
-    from ca2t_core.objfile import read_obj
+    from ca2t_core.formats.objfile import read_obj
     robot.update_cfg(cfg)
     world = robot.get_transform(frame_to=link, frame_from=robot.base_link)
     out = []

@@ -144,9 +144,9 @@ def make_articulated_dataset(root, n_objects: int = 60, views: int = 10, resolut
     """Like :func:`make_dataset` but the objects vary (1-3 doors/drawers on a box) and each image
     is a point-splat rendering of the articulated object (per-link colours, random background)
     from the sample's camera, so the moving part is visible in the image."""
-    from ca2t_core.camera import CameraPose, fit_distance
-    from ca2t_core.frame import Normalization
-    from ca2t_core.motion import MotionParams, apply_motion
+    from ca2t_core.geometry.camera import CameraPose, fit_distance
+    from ca2t_core.geometry.frame import Normalization
+    from ca2t_core.geometry.motion import MotionParams, apply_motion
     root = Path(root)
     (root / "samples").mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
@@ -171,7 +171,8 @@ def make_articulated_dataset(root, n_objects: int = 60, views: int = 10, resolut
         np.savez(d / "points.npz", shape_points=norm.apply(raw_shape).astype(np.float32),
                  shape_labels=shape_lab.astype(np.int16), seg_points=norm.apply(raw_seg).astype(np.float32),
                  seg_labels=seg_lab.astype(np.int16),
-                 part_points=np.stack([norm.apply(box_surface(rng, lo, hi, 100)[0]) for lo, hi in boxes]).astype(np.float32),
+                 part_points=np.stack([norm.apply(box_surface(rng, lo, hi, 100)[0]) for lo,
+                                       hi in boxes]).astype(np.float32),
                  link_names=np.array(names), link_parents=np.array([-1] + [0] * (len(boxes) - 1), dtype=np.int16),
                  normalization=np.array(list(norm.center) + [norm.scale]), link_areas=areas * norm.scale ** 2)
         dense = norm.apply(raw_dense)

@@ -16,9 +16,10 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from ca2t_core.editing import articulation_plan as plan  # noqa: E402
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
+
 import addon_support as S  # noqa: E402
-from ca2t_core import articulation_plan as plan  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -420,7 +421,7 @@ def test_gltf_export_plays_the_predicted_motion(scene, files, tmp_path, kind):
 
 
 def test_urdf_export_reads_back_with_the_same_joint(scene, files, tmp_path):
-    from ca2t_core.partnet import load_object
+    from ca2t_core.formats.partnet import load_object
     obj = _cabinet_object()
     _transfer()
     r = obj.ca2t
@@ -492,7 +493,7 @@ def test_built_extension_installs_and_transfers(files, tmp_path):
     assert {"ca2t_articulation/blender_manifest.toml", "ca2t_articulation/__init__.py"} <= set(names)
     (core,) = [n for n in names if n.startswith("ca2t_articulation/wheels/ca2t_core-")]  # the library, as a wheel
     with zipfile.ZipFile(zipfile.ZipFile(zip_path).open(core)) as wheel:
-        assert {"ca2t_core/model/predictor.py", "ca2t_core/articulation_plan.py"} <= set(wheel.namelist())
+        assert {"ca2t_core/model/predictor.py", "ca2t_core/editing/articulation_plan.py"} <= set(wheel.namelist())
     assert not [n for n in names if "__pycache__" in n or n.startswith("tests/")]
     script = tmp_path / "install.py"
     script.write_text(INSTALL_SCRIPT)

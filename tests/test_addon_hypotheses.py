@@ -10,10 +10,11 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from ca2t_core.editing import articulation_plan as plan  # noqa: E402
+from ca2t_core.geometry.frame import Normalization  # noqa: E402
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
+
 import addon_support as S  # noqa: E402
-from ca2t_core import articulation_plan as plan  # noqa: E402
-from ca2t_core.frame import Normalization  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -216,7 +217,7 @@ def test_the_panel_lists_every_hypothesis_with_its_score_and_marks_the_shown_one
     assert len(buttons) == len(hyps) + 1 and buttons[-1][1] == ""  # one per hypothesis, then Next
     assert [b[2] for b in buttons[:-1]] == ["RADIOBUT_ON" if i == active else "RADIOBUT_OFF"
                                             for i in range(len(hyps))]
-    from ca2t_core.refine import hypothesis_label
+    from ca2t_core.refinement.refine import hypothesis_label
     # the critic's score where it ranked them, else the mask match; a person's label on each
     assert scores == [f"critic {h['critic_score']:.2f}" if h.get("critic_score") is not None
                       else f"match {h['score']:.2f}" for h in hyps]

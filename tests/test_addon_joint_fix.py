@@ -10,9 +10,10 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
+from ca2t_core.refinement.snap import line_distance  # noqa: E402
+
 import addon_support as S  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
-from ca2t_core.snap import line_distance  # noqa: E402
 
 DOOR_POLYGON = 12  # the cabinet mesh's triangles: body 0-11, door 12-23, drawer 24-35
 BODY_BOX = (np.array([-0.5, -0.3, 0.0]), np.array([0.5, 0.3, 1.2]))  # the cabinet's box, object space

@@ -6,8 +6,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from ca2t_core.editing import articulation_plan as plan  # noqa: E402
+
 import addon_support as S  # noqa: E402
-from ca2t_core import articulation_plan as plan  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-import addon_support as S  # noqa: E402
 from ca2t_core.errors import InputError  # noqa: E402
+
+import addon_support as S  # noqa: E402
 
 
 @pytest.fixture(scope="module")

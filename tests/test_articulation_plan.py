@@ -2,17 +2,30 @@
 import numpy as np
 import pytest
 
-from ca2t_core.articulated import Mesh
-from ca2t_core.articulation_plan import (KeyframeSettings, articulated_result, axis_arrow_matrix,
-                                         camera_matrix_world, joint_limits, keyframes,
-                                         motion_in_frame, moving_triangles, part_transform,
-                                         pivot_point, polygon_parts, polygon_selection,
-                                         select_moving_parts, similarity_scale,
-                                         transform_matrix, transform_points, triangle_areas,
-                                         value_at_frame)
-from ca2t_core.camera import CameraPose
-from ca2t_core.frame import Normalization
-from ca2t_core.motion import MotionParams, apply_motion, rotation_matrix
+from ca2t_core.editing.articulation_plan import (
+    KeyframeSettings,
+    articulated_result,
+    axis_arrow_matrix,
+    camera_matrix_world,
+    joint_limits,
+    keyframes,
+    motion_in_frame,
+    moving_triangles,
+    part_transform,
+    pivot_point,
+    polygon_parts,
+    polygon_selection,
+    select_moving_parts,
+    similarity_scale,
+    transform_matrix,
+    transform_points,
+    triangle_areas,
+    value_at_frame,
+)
+from ca2t_core.geometry.articulated import Mesh
+from ca2t_core.geometry.camera import CameraPose
+from ca2t_core.geometry.frame import Normalization
+from ca2t_core.geometry.motion import MotionParams, apply_motion, rotation_matrix
 
 
 def _random_rotation(rng):
@@ -149,9 +162,9 @@ def test_articulated_result_holds_the_predicted_joint():
 
 
 def test_articulated_result_round_trips_through_the_partnet_writer(tmp_path):
-    from ca2t_core.partnet import load_object, write_object
-    from ca2t_core.procedural.primitives import box
-    from ca2t_core.articulated import Material
+    from ca2t_core.data.procedural.primitives import box
+    from ca2t_core.formats.partnet import load_object, write_object
+    from ca2t_core.geometry.articulated import Material
     mat = Material("wood", (0.6, 0.4, 0.2))
     body = box([-0.5, -0.3, 0.0], [0.5, 0.3, 1.0], mat)
     door = box([-0.5, -0.34, 0.0], [0.5, -0.31, 1.0], mat)

@@ -3,9 +3,16 @@ import numpy as np
 import pytest
 
 from ca2t_core.config import preset
-from ca2t_core.dataset import RenderedDataset, load_split
-from ca2t_core.model.baselines import (FreqMot, RandMot, baseline_statistics, kmeans,
-                                       moving_area_shares, most_frequent_cluster_mean)
+from ca2t_core.data.dataset import RenderedDataset, load_split
+from ca2t_core.model.baselines import (
+    FreqMot,
+    RandMot,
+    baseline_statistics,
+    kmeans,
+    most_frequent_cluster_mean,
+    moving_area_shares,
+)
+
 from synthetic_data import make_dataset
 
 

@@ -17,9 +17,9 @@ ROWS, BAD = 20, {3, 7, 11, 16, 19}   # the five bad rows, of every kind
 
 @pytest.fixture(scope="module")
 def batch(tmp_path_factory):
-    from ca2t_core.articulated import Mesh
-    from ca2t_core.frame import canonical_to_partnet
-    from ca2t_core.objfile import write_mtl, write_obj
+    from ca2t_core.formats.objfile import write_mtl, write_obj
+    from ca2t_core.geometry.articulated import Mesh
+    from ca2t_core.geometry.frame import canonical_to_partnet
     d = tmp_path_factory.mktemp("batch")
     mesh = S.cabinet().mesh()
     write_obj(d / "cab.obj", Mesh(canonical_to_partnet(mesh.vertices), mesh.faces, mesh.material_ids,

@@ -4,9 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from ca2t_core.camera import (UNIT_BOX_RADIUS, CameraPose, fit_distance, look_rotation,
-                              rotation_error_deg, rotation_errors_deg, sample_camera_pose)
 from ca2t_core.config import Config
+from ca2t_core.geometry.camera import (
+    UNIT_BOX_RADIUS,
+    CameraPose,
+    fit_distance,
+    look_rotation,
+    rotation_error_deg,
+    rotation_errors_deg,
+    sample_camera_pose,
+)
 
 
 def test_front_view_sits_on_minus_y_looking_plus_y_with_z_up():

@@ -1,11 +1,11 @@
 """The geometric candidates cover how real objects move: a sash sliding in its frame, a push
 button pressed into its housing, a door whose box includes its handle, a spout turning where it
-meets the body (``ca2t_core.joint_candidates``)."""
+meets the body (``ca2t_core.refinement.joint_candidates``)."""
 import numpy as np
 
-from ca2t_core.joint_candidates import joint_candidates
-from ca2t_core.metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches, line_distance
-from ca2t_core.motion import PRISMATIC, REVOLUTE, MotionParams
+from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams
+from ca2t_core.model.metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches, line_distance
+from ca2t_core.refinement.joint_candidates import joint_candidates
 
 
 def box_surface(lo, hi, n, rng):
@@ -80,7 +80,7 @@ def test_a_door_with_a_protruding_handle_gets_a_hinge_within_002_of_its_hinge():
     best = min(line_distance(hinge_point, m.origin, m.axis) for m in lines)
     assert best <= 0.02, f"nearest hinge line {best:.3f} from the true hinge"
     # The box of door, lip and handle has no edge there: the slab's edge is what finds it.
-    from ca2t_core.joint_candidates import oriented_box
+    from ca2t_core.refinement.joint_candidates import oriented_box
     box = oriented_box(part)
     edge_best = min(line_distance(hinge_point, p, d) for p, d, _ in box.edge_lines() if abs(d @ hinge_axis) > 0.99)
     assert edge_best > 0.05

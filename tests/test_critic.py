@@ -7,13 +7,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ca2t_core.camera import CameraPose
-from ca2t_core.dataset import load_image
-from ca2t_core.hypothesis_view import VIEW_CHANNELS, draw_hypothesis, object_window, photo_view
-from ca2t_core.joint_candidates import joint_candidates
-from ca2t_core.metrics import line_distance
+from ca2t_core.data.dataset import load_image
+from ca2t_core.geometry.camera import CameraPose
+from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams
 from ca2t_core.model.critic import DEFAULT_CRITIC_WEIGHTS, Critic
-from ca2t_core.motion import PRISMATIC, REVOLUTE, MotionParams
+from ca2t_core.model.metrics import line_distance
+from ca2t_core.refinement.hypothesis_view import VIEW_CHANNELS, draw_hypothesis, object_window, photo_view
+from ca2t_core.refinement.joint_candidates import joint_candidates
+
 from synthetic_data import make_dataset
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -22,8 +23,8 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 def example_scene(n=4096):
     """The bundled example's photo, its cabinet's points in the normalized frame with the
     door's mask, the true joint and the true camera."""
-    from ca2t_core.procedural import generate_object
-    from ca2t_core.sampling import sample_labeled
+    from ca2t_core.data.procedural import generate_object
+    from ca2t_core.geometry.sampling import sample_labeled
     meta = json.loads((EXAMPLES / "example.json").read_text())
     obj = generate_object(meta["category"], np.random.default_rng(meta["seed"]), "cabinet")
     mesh = obj.mesh()
@@ -76,7 +77,7 @@ def test_the_drawing_puts_the_moving_part_where_the_joint_takes_it():
     assert np.array_equal(rest[0] > 0, rest[3] > 0)
     assert (opened[0] * opened[3]).sum() < 0.8 * opened[3].sum()
     # the door's pixels project where the true camera sees the opened door
-    from ca2t_core.motion import apply_motion
+    from ca2t_core.geometry.motion import apply_motion
     moved = apply_motion(pts[door], truth)
     uv, _ = pose.project(moved, 64, 64)
     hits = opened[0][np.clip(uv[:, 1].astype(int), 0, 63), np.clip(uv[:, 0].astype(int), 0, 63)]

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from ca2t_core.config import preset
-from ca2t_core.dataset import RenderedDataset, ViewGroups, collate_groups, load_split
+from ca2t_core.data.dataset import RenderedDataset, ViewGroups, collate_groups, load_split
 from ca2t_core.errors import InputError
-from ca2t_core.pose_bins import decode_poses
+from ca2t_core.geometry.pose_bins import decode_poses
+
 from synthetic_data import make_dataset
 
 

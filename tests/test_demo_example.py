@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ca2t_core.data.procedural import generate_object
+from ca2t_core.geometry.motion import MotionParams
 from ca2t_core.model.predictor import Predictor
-from ca2t_core.motion import MotionParams
-from ca2t_core.procedural import generate_object
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

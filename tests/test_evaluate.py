@@ -1,14 +1,14 @@
 """``ca2t evaluate``'s image-use study: part_acc, the grey-image ablation, batched inference that
 gives what per-sample inference gives, and the camera-noise option of pixel-aligned models."""
 import json
-import sys
 
 import numpy as np
 import pytest
 
-from ca2t_core.dataset import RenderedDataset, load_split
+from ca2t_core.data.dataset import RenderedDataset, load_split
 from ca2t_core.model import evaluate as ev
 from ca2t_core.model.predictor import Predictor
+
 from synthetic_data import make_dataset
 
 
@@ -88,6 +88,7 @@ def test_missing_samples_are_named_and_counted(trained, tmp_path, capsys):
     """A split that lists samples gone from samples/ says so (count and first ids) and carries
     the count into the JSON's settings; with every one gone it refuses."""
     import shutil
+
     from ca2t_core.cli import main
     data_dir, ck = trained
     data = tmp_path / "data"
@@ -120,8 +121,10 @@ def test_mask_heads_are_scored_against_the_label_masks(tmp_path):
     place of the part's scores the part's share of it; no mask file: nothing to score (grey
     photos: see the label-mask test below)."""
     from types import SimpleNamespace
+
     from PIL import Image
-    from ca2t_core.dataset import read_label_mask
+
+    from ca2t_core.data.dataset import read_label_mask
     labels = np.zeros((128, 128), np.uint8)
     labels[32:96, 32:96] = 1
     labels[32:96, 32:48] = 2          # a quarter of the object moves
@@ -142,7 +145,9 @@ def test_refinement_can_score_against_the_label_masks(trained, tmp_path, monkeyp
     """--refine-masks labels hands each sample's label mask to render-and-compare (object and
     moving part); a sample without one is named in the error."""
     import shutil
+
     from PIL import Image
+
     from ca2t_core.errors import InputError
     data_dir, ck = trained
     data_copy = tmp_path / "data"

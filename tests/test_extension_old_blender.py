@@ -34,7 +34,7 @@ def test_old_blender_sees_one_add_on_that_asks_for_4_2(tmp_path):
     script = tmp_path / "install.py"
     script.write_text(SCRIPT)
     out = tmp_path / "report.json"
-    from ca2t_core.render_driver import blender_environment
+    from ca2t_core.data.render_driver import blender_environment
     env = blender_environment(shutil.which("blender"))  # Debian's Blender finds its own Python
     env.update(BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"), BLENDER_USER_CONFIG=str(tmp_path / "config"))
     env.pop("PYTHONPATH", None)

@@ -13,14 +13,15 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
+
 import addon_support as S  # noqa: E402
 import sim_support as sim  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
 
 
 def two_door_three_drawer_cabinet():
-    from ca2t_core.articulated import ArticulatedObject, Joint, Link, Material
-    from ca2t_core.procedural.primitives import box
+    from ca2t_core.data.procedural.primitives import box
+    from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Material
     wood, paint = Material("wood", (0.55, 0.35, 0.2), 0.6), Material("paint", (0.2, 0.4, 0.7), 0.4)
     links = [Link("link_0", box([-0.5, -0.3, 0.0], [0.5, 0.3, 1.2], wood))]
     joints = []
@@ -41,8 +42,8 @@ def render_photos(obj, folder, size: int = 80) -> list:
     and renderer (``render_scripts``)."""
     from PIL import Image
 
-    from ca2t_core.camera import CameraPose
-    from ca2t_core.frame import Normalization
+    from ca2t_core.geometry.camera import CameraPose
+    from ca2t_core.geometry.frame import Normalization
     sys.path.insert(0, str(S.ROOT / "render_scripts"))
     import renderer
     import scene as scene_mod
@@ -71,10 +72,10 @@ def render_photos(obj, folder, size: int = 80) -> list:
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
-    from ca2t_core.articulated import Mesh
-    from ca2t_core.frame import canonical_to_partnet
+    from ca2t_core.formats.objfile import write_mtl, write_obj
+    from ca2t_core.geometry.articulated import Mesh
+    from ca2t_core.geometry.frame import canonical_to_partnet
     from ca2t_core.model.predictor import Predictor
-    from ca2t_core.objfile import write_mtl, write_obj
     from ca2t_headless.transfer import transfer
     d = tmp_path_factory.mktemp("five")
     obj = two_door_three_drawer_cabinet()

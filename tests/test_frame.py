@@ -2,9 +2,14 @@
 import numpy as np
 import pytest
 
-from ca2t_core.frame import (CANONICAL_TO_PARTNET, PARTNET_TO_CANONICAL, Normalization,
-                             canonical_to_partnet, partnet_to_canonical)
-from ca2t_core.motion import MotionParams, apply_motion
+from ca2t_core.geometry.frame import (
+    CANONICAL_TO_PARTNET,
+    PARTNET_TO_CANONICAL,
+    Normalization,
+    canonical_to_partnet,
+    partnet_to_canonical,
+)
+from ca2t_core.geometry.motion import MotionParams, apply_motion
 
 
 def test_partnet_axes_map_to_the_canonical_frame():

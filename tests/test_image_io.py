@@ -1,4 +1,4 @@
-"""The one image loader (``ca2t_core.image_io``), as the add-on reads a user's photo: EXIF
+"""The one image loader (``ca2t_core.formats.image_io``), as the add-on reads a user's photo: EXIF
 orientation applied, transparency on grey (not black), 16-bit PNGs as display values, a wide
 photo padded around the object (not centre-cropped), tiny images refused with the reason."""
 import struct
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ca2t_core import image_io
 from ca2t_core.errors import InputError
+from ca2t_core.formats import image_io
 
 
 def _png16(path, rgb16: np.ndarray) -> None:
@@ -25,7 +25,7 @@ def _png16(path, rgb16: np.ndarray) -> None:
 
 
 def _blender_loader():
-    bpy = pytest.importorskip("bpy")
+    pytest.importorskip("bpy")
     import addon_support as S
     S.fresh_blender()
     from blender_addon import apply

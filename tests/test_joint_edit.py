@@ -1,13 +1,13 @@
-"""Hand edits of a joint without Blender (ca2t_core.joint_edit): snapping the axis to a direction,
+"""Hand edits of a joint without Blender (ca2t_core.editing.joint_edit): snapping the axis to a direction,
 the lines of the part's box a joint can use and cycling through them, moving the pivot, and
 switching the joint type with the magnitude converted."""
 import numpy as np
 import pytest
-
-from ca2t_core import joint_edit
-from ca2t_core.joint_candidates import BodyGrid
-from ca2t_core.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 from test_snap_and_verify import LEFT_HINGE, cabinet_points
+
+from ca2t_core.editing import joint_edit
+from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
+from ca2t_core.refinement.joint_candidates import BodyGrid
 
 
 @pytest.fixture(scope="module")

@@ -1,12 +1,12 @@
-"""Joint randomization (``ca2t_core.joint_options``) and the category-free assemblies: every
+"""Joint randomization (``ca2t_core.data.joint_options``) and the category-free assemblies: every
 joint a part's geometry allows opens the part out of the body, hinges sit on the edges of the
 part's outer face, and the same mesh gets different joints."""
 import numpy as np
 import pytest
 
-from ca2t_core.joint_options import allowed_joints, outward_direction, randomize_joints
-from ca2t_core.motion import apply_motion
-from ca2t_core.procedural.generator import ASSEMBLY, generate, generate_object
+from ca2t_core.data.joint_options import allowed_joints, outward_direction, randomize_joints
+from ca2t_core.data.procedural.generator import ASSEMBLY, generate, generate_object
+from ca2t_core.geometry.motion import apply_motion
 
 
 def _parts(category, seeds=range(4)):

@@ -8,10 +8,10 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
+
 import addon_support as S  # noqa: E402
 import sim_support as sim  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
-
 
 
 @pytest.fixture(scope="module")

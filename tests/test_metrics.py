@@ -4,11 +4,24 @@ import math
 import numpy as np
 import pytest
 
-from ca2t_core.metrics import (METRIC_KEYS, SampleResult, aggregate, articulate, axis_error_deg,
-                               chamfer_distance, f1_score, mag_p_error, mag_r_error_deg,
-                               nearest_both_ways, origin_l1, pose_accuracy, score_sample,
-                               seg_accuracy, type_accuracy)
-from ca2t_core.motion import MotionParams
+from ca2t_core.geometry.motion import MotionParams
+from ca2t_core.model.metrics import (
+    METRIC_KEYS,
+    SampleResult,
+    aggregate,
+    articulate,
+    axis_error_deg,
+    chamfer_distance,
+    f1_score,
+    mag_p_error,
+    mag_r_error_deg,
+    nearest_both_ways,
+    origin_l1,
+    pose_accuracy,
+    score_sample,
+    seg_accuracy,
+    type_accuracy,
+)
 
 
 def rev(axis=(0, 0, 1), origin=(0, 0, 0), mag=1.0):
@@ -23,7 +36,8 @@ def test_pose_and_type_accuracy():
     assert pose_accuracy([0, 10, 29.9, 30, 90]) == pytest.approx(0.6)
     assert pose_accuracy([5, 50], threshold=60) == 1.0
     assert math.isnan(pose_accuracy([]))
-    assert type_accuracy(["revolute", "prismatic", "revolute"], ["revolute", "revolute", "revolute"]) == pytest.approx(2 / 3)
+    assert type_accuracy(["revolute", "prismatic", "revolute"], ["revolute", "revolute",
+                                                                 "revolute"]) == pytest.approx(2 / 3)
 
 
 def test_axis_error_canonicalizes_sign_and_counts_flips():

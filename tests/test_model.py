@@ -5,8 +5,15 @@ import torch
 
 from ca2t_core.config import preset
 from ca2t_core.model.losses import ca2t_loss
-from ca2t_core.model.network import (BasicBlock, CA2TNet, ResNet18, SplitLinear, decode,
-                                     fourier_features, part_pooled_features)
+from ca2t_core.model.network import (
+    BasicBlock,
+    CA2TNet,
+    ResNet18,
+    SplitLinear,
+    decode,
+    fourier_features,
+    part_pooled_features,
+)
 
 torch.set_num_threads(1)
 
@@ -184,8 +191,8 @@ def test_part_choice_loss_rewards_picking_the_moving_part():
 
 # ---- pixel-aligned features ------------------------------------------------------------------
 def test_camera_matrices_project_like_the_camera_pose():
-    from ca2t_core.camera import CameraPose
-    from ca2t_core.dataset import camera_matrix_np
+    from ca2t_core.data.dataset import camera_matrix_np
+    from ca2t_core.geometry.camera import CameraPose
     from ca2t_core.model.network import camera_matrices, project_points
     rng = np.random.default_rng(4)
     pts = rng.uniform(-0.5, 0.5, (64, 3))
@@ -232,8 +239,9 @@ def test_mask_decoder_starts_as_the_stride_8_heads_and_doubles_the_mask_size():
     """Weights without the stride-4 decoder load into a network with it and give the same
     masks (bilinearly upsampled) and the same heads; the masks come out at a quarter of the
     input size, and the decoder's correction does change them once its last layer is not zero."""
-    from ca2t_core.model.train import warm_start
     import torch.nn.functional as F
+
+    from ca2t_core.model.train import warm_start
     cfg = preset("tiny")
     cfg.pixel_aligned = True
     torch.manual_seed(0)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from ca2t_core.motion import MotionParams, apply_motion, keyframe_magnitudes, rotation_matrix
+from ca2t_core.geometry.motion import MotionParams, apply_motion, keyframe_magnitudes, rotation_matrix
 
 # a door on the front (-Y) face, hinged on its left edge (x = -0.4) along +Z
 HINGE_ORIGIN = np.array([-0.4, -0.5, 0.0])

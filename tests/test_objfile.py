@@ -4,10 +4,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ca2t_core.articulated import Material, Mesh
 from ca2t_core.errors import ObjectFolderError
-from ca2t_core.objfile import (ns_to_roughness, read_mtl, read_obj, roughness_to_ns, write_mtl,
-                               write_obj)
+from ca2t_core.formats.objfile import ns_to_roughness, read_mtl, read_obj, roughness_to_ns, write_mtl, write_obj
+from ca2t_core.geometry.articulated import Material, Mesh
 
 from shared_fixture import FIXTURE  # noqa: E402
 

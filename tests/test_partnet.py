@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ca2t_core.articulated import ArticulatedObject, Joint, Link, Material, Mesh
 from ca2t_core.errors import ObjectFolderError
-from ca2t_core.frame import partnet_to_canonical
-from ca2t_core.objfile import read_obj
-from ca2t_core.partnet import load_object, write_object
+from ca2t_core.formats.objfile import read_obj
+from ca2t_core.formats.partnet import load_object, write_object
+from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Material, Mesh
+from ca2t_core.geometry.frame import partnet_to_canonical
 
 from shared_fixture import FIXTURE  # noqa: E402
+
 needs_fixture = pytest.mark.skipif(not FIXTURE.is_dir(),
                                    reason="PartNet-Mobility fixture not available")
 

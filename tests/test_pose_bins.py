@@ -3,8 +3,7 @@ import numpy as np
 import pytest
 
 from ca2t_core.config import Config
-from ca2t_core.pose_bins import (bin_centers, bin_widths, decode_pose, decode_poses, encode_pose,
-                                 encode_poses)
+from ca2t_core.geometry.pose_bins import bin_centers, bin_widths, decode_pose, decode_poses, encode_pose, encode_poses
 
 CFG = Config()
 

@@ -10,6 +10,7 @@ from ca2t_core.cli import main
 from ca2t_core.errors import InputError, WeightsError
 from ca2t_core.model.predictor import Predictor
 from ca2t_core.model.train import export_weights
+
 from synthetic_data import make_dataset
 
 torch.set_num_threads(1)

@@ -6,14 +6,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ca2t_core.articulated import Material
 from ca2t_core.config import Config
+from ca2t_core.data.procedural import CATEGORIES, command, generate, generate_object, object_rng
+from ca2t_core.data.procedural import primitives as P
 from ca2t_core.errors import InputError
-from ca2t_core.motion import apply_motion
-from ca2t_core.procedural import CATEGORIES, generate, generate_object, object_rng
-from ca2t_core.procedural import command
-from ca2t_core.procedural import primitives as P
-from ca2t_core.pseudo_parts import connected_labels, weld_vertices
+from ca2t_core.geometry.articulated import Material
+from ca2t_core.geometry.motion import apply_motion
+from ca2t_core.geometry.pseudo_parts import connected_labels, weld_vertices
 
 MAT = Material("a", (0.5, 0.5, 0.5))
 MAT2 = Material("b", (0.2, 0.3, 0.4))
@@ -102,7 +101,8 @@ def test_box_union_is_one_closed_piece_with_the_union_volume():
     (P.cylinder((0, 0, 0), 1.0, 2.0, MAT, axis="y", segments=256), 2 * np.pi),
     (P.lathe([(0, 0), (1, 0), (1, 1), (0.9, 1), (0.9, 0.1), (0, 0.1)], MAT, segments=256), np.pi * (1 - 0.81 * 0.9)),
     (P.lathe([(0.5, 0), (1, 0), (1, 0.2), (0.5, 0.2)], MAT, closed=True, segments=256), np.pi * 0.75 * 0.2),
-    (P.slab_with_round_hole((0, 0, 0), (1, 1, 1), (0.5, 0.4), 0.3, 0.6, MAT, MAT2, segments=256), 1 - np.pi * 0.09 * 0.6),
+    (P.slab_with_round_hole((0, 0, 0), (1, 1, 1), (0.5, 0.4), 0.3, 0.6, MAT, MAT2, segments=256),
+     1 - np.pi * 0.09 * 0.6),
     (P.rounded_box((0, 0, 0), (1, 2, 3), MAT, radius=0.0, bevel=0.0, axis="x"), 6.0),
 ])
 def test_primitives_are_closed_outward_and_have_the_expected_volume(mesh, volume):
@@ -180,7 +180,8 @@ def test_opening_moves_parts_out_of_the_body(category, samples):
                 assert np.allclose(apply_motion(on_axis, j.motion(j.upper)), on_axis)
                 rel = v - j.origin
                 dist = np.linalg.norm(rel - np.outer(rel @ j.axis, j.axis), axis=1)
-                assert np.allclose(np.linalg.norm(moved - j.origin - np.outer((moved - j.origin) @ j.axis, j.axis), axis=1), dist)
+                assert np.allclose(np.linalg.norm(moved - j.origin - np.outer((moved - j.origin) @ j.axis, j.axis),
+                                                  axis=1), dist)
                 far = np.argmax(dist)
             else:
                 # every point slides by the same vector along the axis
@@ -221,7 +222,8 @@ def _same(a, b) -> bool:
         if (la.name, la.parent, la.label) != (lb.name, lb.parent, lb.label):
             return False
         if not (np.array_equal(la.mesh.vertices, lb.mesh.vertices) and np.array_equal(la.mesh.faces, lb.mesh.faces)
-                and np.array_equal(la.mesh.material_ids, lb.mesh.material_ids) and la.mesh.materials == lb.mesh.materials):
+                and np.array_equal(la.mesh.material_ids,
+                                   lb.mesh.material_ids) and la.mesh.materials == lb.mesh.materials):
             return False
     for ja, jb in zip(a.joints, b.joints):
         if (ja.type, ja.parent, ja.child, ja.lower, ja.upper) != (jb.type, jb.parent, jb.child, jb.lower, jb.upper):
@@ -274,7 +276,7 @@ def _tree_bytes(folder: Path) -> dict:
 
 
 def test_generate_writes_folders_that_load_back_and_are_byte_identical(tmp_path, capsys):
-    from ca2t_core.partnet import load_object
+    from ca2t_core.formats.partnet import load_object
 
     assert command.run(_args(tmp_path / "a", count=4)) == 0
     out = capsys.readouterr().out

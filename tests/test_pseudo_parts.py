@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ca2t_core.errors import InputError
-from ca2t_core.pseudo_parts import connected_labels, pseudo_parts
+from ca2t_core.geometry.pseudo_parts import connected_labels, pseudo_parts
 
 
 def box(lo, hi, split=False):

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ca2t_core.articulated import ArticulatedObject, Joint, Link, Material, Mesh
-from ca2t_core.camera import CameraPose
-from ca2t_core.motion import MotionParams, apply_motion
-from ca2t_core.partnet import write_object
-from ca2t_core.procedural.generator import generate_object
+from ca2t_core.data.procedural.generator import generate_object
+from ca2t_core.formats.partnet import write_object
+from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Material, Mesh
+from ca2t_core.geometry.camera import CameraPose
+from ca2t_core.geometry.motion import MotionParams, apply_motion
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = ROOT / "render_scripts" / "render_dataset.py"

@@ -4,12 +4,12 @@ import json
 import numpy as np
 import pytest
 
-from ca2t_core import render_plan as rp
-from ca2t_core.articulated import ArticulatedObject, Joint, Link, Material, Mesh
-from ca2t_core.camera import UNIT_BOX_RADIUS
 from ca2t_core.config import Config
+from ca2t_core.data import render_plan as rp
 from ca2t_core.errors import InputError
-from ca2t_core.motion import apply_motion
+from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Material, Mesh
+from ca2t_core.geometry.camera import UNIT_BOX_RADIUS
+from ca2t_core.geometry.motion import apply_motion
 
 
 def box(lo, hi, mat=None):
@@ -68,7 +68,8 @@ def test_plan_ranges_and_ground_truth_fields(prepared):
         types.add(gt["motion"]["type"])
         if gt["motion"]["type"] == "prismatic":
             # normalized magnitude = raw joint value * scale; raw value within the joint's limits
-            assert gt["motion"]["magnitude"] == pytest.approx(gt["joint_value"] * gt["normalization"]["scale"], abs=1e-5)
+            assert gt["motion"]["magnitude"] == pytest.approx(gt["joint_value"] * gt["normalization"]["scale"],
+                                                              abs=1e-5)
             assert joint.lower <= gt["joint_value"] <= joint.upper
         else:
             assert gt["motion"]["magnitude"] == pytest.approx(gt["joint_value"], abs=1e-6)
@@ -123,8 +124,8 @@ def test_ground_truth_motion_matches_rendered_motion(prepared):
     motion moves raw points."""
     plan = rp.plan_sample(prepared, 2, 4, Config())
     gt = json.loads(rp.ground_truth_json(plan, {}))
-    from ca2t_core.frame import Normalization
-    from ca2t_core.motion import MotionParams
+    from ca2t_core.geometry.frame import Normalization
+    from ca2t_core.geometry.motion import MotionParams
     norm = Normalization.from_dict(gt["normalization"])
     link = prepared.obj.link(gt["link"])
     raw = link.mesh.vertices
@@ -151,7 +152,8 @@ def test_object_points(prepared):
     door = d["seg_points"][d["seg_labels"] == 1]
     lo, hi = prepared.vertices[1].min(0), prepared.vertices[1].max(0)
     assert len(door) > 50 and np.all((door >= lo - 1e-6) & (door <= hi + 1e-6))
-    assert np.isclose(d["link_areas"].sum(), sum(l.mesh.area() for l in prepared.obj.links) * prepared.normalization.scale ** 2)
+    assert np.isclose(d["link_areas"].sum(),
+                      sum(l.mesh.area() for l in prepared.obj.links) * prepared.normalization.scale ** 2)
 
 
 def test_object_without_joints_is_refused():

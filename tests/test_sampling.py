@@ -2,11 +2,9 @@
 import numpy as np
 import pytest
 
-from ca2t_core.articulated import ArticulatedObject, Joint, Link, Mesh
 from ca2t_core.errors import InputError
-from ca2t_core.motion import MotionParams
-from ca2t_core.sampling import (face_areas, sample_labeled, sample_object, sample_per_part,
-                                sample_surface)
+from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Mesh
+from ca2t_core.geometry.sampling import sample_labeled, sample_object, sample_per_part, sample_surface
 
 
 def two_squares(size_b=2.0):

@@ -4,11 +4,12 @@ the project's own motion puts it at every joint value."""
 import numpy as np
 import pytest
 
+from ca2t_core.formats.mjcf_export import write_mjcf
+from ca2t_core.formats.urdf_export import write_urdf
+from ca2t_core.geometry.motion import apply_motion
+
 import addon_support as S
 import sim_support as sim
-from ca2t_core.mjcf_export import write_mjcf
-from ca2t_core.motion import apply_motion
-from ca2t_core.urdf_export import write_urdf
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +36,7 @@ def test_urdf_is_accepted_by_both_parsers_and_moves_as_the_joint(cabinet, tmp_pa
 
 
 def test_urdf_in_the_partnet_layout_still_reads_back(cabinet, tmp_path):
-    from ca2t_core.partnet import load_object
+    from ca2t_core.formats.partnet import load_object
     write_urdf(cabinet, tmp_path / "u", frame="partnet")
     back = load_object(tmp_path / "u")
     assert [(j.type, j.lower, j.upper) for j in back.joints] == \

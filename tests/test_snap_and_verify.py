@@ -1,16 +1,16 @@
 """Snap and verify: joint candidates from the part's geometry, snapping the network's joint to
-them, and render-and-compare against the photo's masks (ca2t_core.joint_candidates, snap,
+them, and render-and-compare against the photo's masks (ca2t_core.refinement.joint_candidates, snap,
 render_compare, refine)."""
 import numpy as np
 import pytest
 
-from ca2t_core.camera import CameraPose, fit_distance
-from ca2t_core.joint_candidates import BodyGrid, joint_candidates, oriented_box
-from ca2t_core.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion, rotation_matrix
-from ca2t_core.refine import refine
-from ca2t_core.render_compare import foreground_estimate, render_masks, soft_iou
-from ca2t_core.sampling import sample_labeled
-from ca2t_core.snap import snap_motion
+from ca2t_core.geometry.camera import CameraPose, fit_distance
+from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion, rotation_matrix
+from ca2t_core.geometry.sampling import sample_labeled
+from ca2t_core.refinement.joint_candidates import BodyGrid, joint_candidates, oriented_box
+from ca2t_core.refinement.refine import refine
+from ca2t_core.refinement.render_compare import foreground_estimate, render_masks, soft_iou
+from ca2t_core.refinement.snap import snap_motion
 
 # A cabinet in the normalized frame, front at y = -0.3 facing -Y: a hollow body open at the front
 # and two similar doors side by side, the left one hinged at x = -0.4, the right one at x = +0.4.
@@ -180,7 +180,7 @@ def test_a_photo_that_does_not_decide_keeps_the_network_magnitude(cabinet):
 
 
 def test_without_a_part_mask_another_magnitude_needs_a_gain_in_the_render_score(cabinet, monkeypatch):
-    import ca2t_core.refine as R
+    import ca2t_core.refinement.refine as R
     points, labels = cabinet
     truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(70)).canonical()
     pose, obj_mask, _ = true_view(points, labels, 2, truth)
@@ -195,7 +195,7 @@ def test_without_a_part_mask_another_magnitude_needs_a_gain_in_the_render_score(
 
 
 def test_refinement_renders_a_bounded_number_of_views(cabinet, monkeypatch):
-    from ca2t_core import render_compare
+    from ca2t_core.refinement import render_compare
     points, labels = cabinet
     truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(50)).canonical()
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
@@ -235,10 +235,10 @@ def test_the_foreground_estimate_finds_the_object_on_a_gradient(cabinet):
 
 
 def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, monkeypatch):
-    import addon_support as S
-
-    import ca2t_core.refine as R
+    import ca2t_core.refinement.refine as R
     from ca2t_core.model.predictor import PointPrediction, Predictor
+
+    import addon_support as S
     points, labels = cabinet
     truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(50)).canonical()
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
@@ -273,7 +273,7 @@ def test_a_network_joint_with_no_candidate_of_its_type_near_stays_in_the_running
 
 
 def test_a_mask_that_is_nowhere_sure_gives_way_to_the_photo(cabinet):
-    from ca2t_core.render_compare import MASK_CONFIDENCE, Targets
+    from ca2t_core.refinement.render_compare import MASK_CONFIDENCE, Targets
     points, labels = cabinet
     pose = CameraPose(30.0, 15.0, 0.0, 40.0, fit_distance(points, 40.0, 1.1))
     sil, part = render_masks(points, labels == 2, pose, 128, radius=2)
@@ -288,7 +288,7 @@ def test_a_mask_that_is_nowhere_sure_gives_way_to_the_photo(cabinet):
 
 
 def test_the_runners_up_kept_offer_other_parts_not_only_lines_of_one():
-    from ca2t_core.refine import HYPOTHESES_KEPT, HYPOTHESES_PER_PART_SET, Hypothesis, _kept
+    from ca2t_core.refinement.refine import HYPOTHESES_KEPT, HYPOTHESES_PER_PART_SET, Hypothesis, _kept
     motion = MotionParams(REVOLUTE, [0, 0, 1], [0.3, -0.3, 0.0], 0.5)
     pose = CameraPose(20, 15, 0, 40, 2.2)
     ranked = [Hypothesis(np.array([False, True, False]), motion, pose, 1.0 - 0.01 * k) for k in range(12)]
@@ -302,7 +302,7 @@ def test_the_runners_up_kept_offer_other_parts_not_only_lines_of_one():
 
 
 def test_hypotheses_have_a_persons_label_and_the_critics_score():
-    from ca2t_core.refine import hypothesis_label, hypothesis_score_text
+    from ca2t_core.refinement.refine import hypothesis_label, hypothesis_score_text
     base = {"motion": {"type": "revolute"}, "score": 1.234}
     assert hypothesis_label({**base, "source": "snap:edge"}) == "Hinge at an edge"
     assert hypothesis_label({**base, "source": "snap:centre"}) == "Turn about its centre"

@@ -13,6 +13,7 @@ from PIL import Image
 from ca2t_core.cli import main
 from ca2t_core.config import Config, preset
 from ca2t_core.model.train import export_weights, lr_at
+
 from synthetic_data import make_dataset
 
 torch.set_num_threads(1)

@@ -12,15 +12,16 @@ import pytest
 
 pytest.importorskip("bpy")
 
+from ca2t_core.geometry.frame import Normalization, canonical_to_partnet  # noqa: E402
+from ca2t_core.geometry.motion import MotionParams, apply_motion  # noqa: E402
+
 import addon_support as S  # noqa: E402
-from ca2t_core.frame import Normalization, canonical_to_partnet  # noqa: E402
-from ca2t_core.motion import MotionParams, apply_motion  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
-    from ca2t_core.articulated import Mesh
-    from ca2t_core.objfile import write_mtl, write_obj
+    from ca2t_core.formats.objfile import write_mtl, write_obj
+    from ca2t_core.geometry.articulated import Mesh
     d = tmp_path_factory.mktemp("transfer")
     mesh = S.cabinet().mesh()
     # OBJ files are Y-up (PartNet-Mobility, Blender's OBJ exporter); the importer turns them +Z up.
@@ -32,7 +33,7 @@ def inputs(tmp_path_factory):
 
 
 def test_cli_writes_consistent_glb_json_and_urdf(inputs, tmp_path):
-    from ca2t_core.partnet import load_object
+    from ca2t_core.formats.partnet import load_object
     out, pred_json, urdf = tmp_path / "out.glb", tmp_path / "pred.json", tmp_path / "urdf"
     proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(inputs["obj"]),
                            "--image", str(inputs["photo"]), "--out", str(out), "--json", str(pred_json),
@@ -57,7 +58,7 @@ def test_cli_writes_consistent_glb_json_and_urdf(inputs, tmp_path):
     np.testing.assert_allclose(back.magnitude, motion.magnitude, rtol=1e-5)
     # The glb's part, at the end of its animation, is the moving faces moved by the JSON motion.
     # (The add-on splits off the parts marked moving, repaired so a body remains.)
-    from ca2t_core.articulation_plan import select_moving_parts
+    from ca2t_core.editing.articulation_plan import select_moving_parts
     split = select_moving_parts([p["moving"] for p in d["parts"]], [p["probability"] for p in d["parts"]])
     assert [p["split"] for p in d["parts"]] == split.tolist()
     moving_faces = sorted(f for p in d["parts"] if p["split"] for f in p["faces"])

@@ -11,18 +11,20 @@ import sys
 import numpy as np
 import pytest
 
-import addon_support as S
 from ca2t_core.errors import CA2TError, InputError
+
+import addon_support as S
 
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory):
-    from ca2t_core.articulated import Mesh
-    from ca2t_core.frame import canonical_to_partnet
-    from ca2t_core.objfile import write_obj
+    from ca2t_core.formats.objfile import write_obj
+    from ca2t_core.geometry.articulated import Mesh
+    from ca2t_core.geometry.frame import canonical_to_partnet
     d = tmp_path_factory.mktemp("safety")
     mesh = S.cabinet().mesh()
-    write_obj(d / "cabinet.obj", Mesh(canonical_to_partnet(mesh.vertices), mesh.faces, mesh.material_ids, mesh.materials))
+    write_obj(d / "cabinet.obj", Mesh(canonical_to_partnet(mesh.vertices), mesh.faces, mesh.material_ids,
+                                      mesh.materials))
     return {"mesh": mesh, "obj": d / "cabinet.obj", "photo": S.write_photo(d / "photo.png", seed=3),
             "checkpoint": S.tiny_checkpoint(d / "tiny.pt", seed=1), "dir": d}
 
@@ -121,7 +123,7 @@ def test_broken_obj_files_are_refused_with_the_line(inputs, tmp_path, lines, mes
 
 
 def test_valid_obj_passes_the_check(inputs):
-    from ca2t_core.objfile import check_obj_numbers
+    from ca2t_core.formats.objfile import check_obj_numbers
     check_obj_numbers(inputs["obj"])  # no error on a well-formed file
 
 
@@ -131,7 +133,7 @@ def test_up_option_reads_y_up_and_z_up_files_alike(inputs, tmp_path, suffix):
     import bpy
     import trimesh
 
-    from ca2t_core.frame import canonical_to_partnet
+    from ca2t_core.geometry.frame import canonical_to_partnet
     mesh = inputs["mesh"]
     path = tmp_path / f"y_up{suffix}"
     trimesh.Trimesh(canonical_to_partnet(mesh.vertices), mesh.faces, process=False).export(path)

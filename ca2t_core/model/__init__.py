@@ -1,5 +1,10 @@
-"""CA2T-Net: the network, its losses, training (`ca2t train`), the RandMot / FreqMot baselines,
-evaluation (`ca2t evaluate`) and the `Predictor` the add-on and evaluation use.
+"""The networks: CA2T-Net and the joint critic, their losses, training and evaluation.
 
-torch is imported only inside this package.
+Owns the network (``network``), its losses (``losses``), ``ca2t train`` (``train``), the joint
+critic and ``ca2t train-critic`` (``critic``, ``critic_train``), the RandMot / FreqMot baselines
+(``baselines``), the metric definitions (``metrics``), ``ca2t evaluate`` (``evaluate``) and the
+``Predictor`` the add-on, the headless commands and evaluation use (``predictor``).
+
+May import: every stage below it (``geometry``, ``formats``, ``data``, ``refinement``), ``errors``,
+``config``. torch is imported only inside this package.
 """

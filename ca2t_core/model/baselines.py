@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..motion import MOTION_TYPES, MotionParams
+from ..geometry.motion import MOTION_TYPES, MotionParams
 
 RANDMOT_MAX_SAMPLES = 5000   # training labels kept for RandMot (a uniform subsample)
 
@@ -56,14 +56,14 @@ def most_frequent_cluster_mean(x, k: int, seed: int = 0) -> np.ndarray:
 
 
 def moving_area_shares(data) -> np.ndarray:
-    """(N,) per sample of a :class:`~ca2t_core.dataset.RenderedDataset`: the moving links' share
+    """(N,) per sample of a :class:`~ca2t_core.data.dataset.RenderedDataset`: the moving links' share
     of the object's surface area."""
     return np.array([float(data.objects[o].area_shares()[m].sum())
                      for o, m in zip(data.object_index, data.moving_links)])
 
 
 def baseline_statistics(data, config, seed: int = 0) -> dict:
-    """RandMot / FreqMot statistics of a training :class:`~ca2t_core.dataset.RenderedDataset`."""
+    """RandMot / FreqMot statistics of a training :class:`~ca2t_core.data.dataset.RenderedDataset`."""
     k = int(config.freqmot_clusters)
     rng = np.random.default_rng(seed)
     n = len(data)

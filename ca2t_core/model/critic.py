@@ -20,7 +20,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -50,7 +49,7 @@ class CriticConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "CriticConfig":
+    def from_dict(cls, d: dict) -> CriticConfig:
         d = dict(d)
         if "widths" in d:
             d["widths"] = tuple(d["widths"])
@@ -94,14 +93,14 @@ class JointCritic:
 class Critic:
     """The trained critic loaded once (default: ``ca2t_core/weights/joint_critic.pt``)."""
 
-    def __init__(self, model, config: CriticConfig, path: Optional[Path] = None, record: dict = None):
+    def __init__(self, model, config: CriticConfig, path: Path | None = None, record: dict = None):
         self.model = model.eval()
         self.config = config
         self.path = path
         self.record = record or {}
 
     @classmethod
-    def load(cls, path=None) -> "Critic":
+    def load(cls, path=None) -> Critic:
         import torch
         path = Path(path) if path else DEFAULT_CRITIC_WEIGHTS
         if not path.is_file():

@@ -27,13 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import CameraPose
 from ..errors import InputError
-from ..hypothesis_view import VIEW_SIZE, draw_hypothesis, object_window, photo_view, rest_buffers
-from ..joint_candidates import BodyGrid, joint_candidates
-from ..metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
-from ..motion import REVOLUTE, MotionParams
-from ..refine import MAX_BODY_SHARE
+from ..geometry.camera import CameraPose
+from ..geometry.motion import REVOLUTE, MotionParams
+from ..refinement.hypothesis_view import VIEW_SIZE, draw_hypothesis, object_window, photo_view, rest_buffers
+from ..refinement.joint_candidates import BodyGrid, joint_candidates
+from ..refinement.refine import MAX_BODY_SHARE
+from .metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
 
 CHECKPOINT_FORMAT = "ca2t-joint-critic-checkpoint/1"
 GROUP = 12                   # hypotheses per image: the true one and 11 negatives
@@ -118,7 +118,7 @@ class HypothesisSampler:
     def photo(self, i: int, window) -> np.ndarray:
         """(3, S, S) ``window`` of image ``i`` (the 128 px network input, kept in memory)."""
         if i not in self._photos:
-            from ..dataset import load_image
+            from ..data.dataset import load_image
             self._photos[i] = load_image(self.data.root / "samples" / f"{self.data.ids[i]}.png", 128)
         return photo_view(self._photos[i], self.size, window)
 
@@ -213,7 +213,6 @@ def _atomic_save(obj, path: Path) -> None:
 
 def export_fp16(ck: dict, path) -> None:
     """Shippable weights: the fp16 state dict, the config and the training record."""
-    import torch
     from .critic import CRITIC_FORMAT
     state = {k: (v.half() if v.is_floating_point() else v) for k, v in ck["model"].items()}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -252,8 +251,9 @@ def train_critic(args) -> None:
     import torch
     import torch.nn.functional as F
     from tqdm import tqdm
+
     from ..config import Config
-    from ..dataset import RenderedDataset, present_samples
+    from ..data.dataset import RenderedDataset, present_samples
     from .critic import CriticConfig, _build
     torch.set_num_threads(max(1, int(args.threads)))
     out = Path(args.out)
@@ -378,7 +378,8 @@ def draw_critic_curve(log_path, png_path, size=(900, 420)) -> None:
             d.text((10, sy(g) - 6), f"{g:.2f}", fill=(90, 90, 90))
         series = [("val_top1", "top-1 of 12", (0, 0, 0))] + [
             (f"val_beats_{k}", f"beats {k}", c) for k, c in zip(NEGATIVE_KINDS, [(31, 119, 180), (255, 127, 14),
-                                                                           (44, 160, 44), (214, 39, 40), (148, 103, 189)])]
+                                                                           (44, 160, 44), (214, 39, 40), (148, 103,
+                                                                                                          189)])]
         for j, (key, name, colour) in enumerate(series):
             pts = [(sx(r["step"]), sy(r[key])) for r in vals if r.get(key) is not None]
             if len(pts) >= 2:

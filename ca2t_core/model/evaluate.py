@@ -12,7 +12,7 @@ network path on the stored points; the baselines use the statistics stored in th
 Seg is the per-point accuracy over 1000 of the object's segmentation points, with each point
 called moving when its part is (the part-level decision the mesh gets); Chamfer / F1@0.1
 compare those points articulated by the prediction (predicted parts moved by the predicted
-motion) with the points articulated by the truth. Metric definitions: ``ca2t_core.metrics``.
+motion) with the points articulated by the truth. Metric definitions: ``ca2t_core.model.metrics``.
 
 ``part_acc`` is the share of samples whose set of moving parts is exactly right (the per-point
 Seg hides a wrong part: the body is most of the points). ``--image-ablation grey`` replaces
@@ -88,7 +88,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     import torch
-    from ..dataset import RenderedDataset, present_samples
+
+    from ..data.dataset import RenderedDataset, present_samples
     from .predictor import Predictor
     ids, missing = present_samples(args.data, args.split, "val", "ca2t evaluate")
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
@@ -152,11 +153,12 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     records (evenly spaced samples) for :func:`draw_grid`.
     """
     from tqdm import tqdm
-    from ..camera import CameraPose, rotation_errors_deg
-    from ..dataset import choose, load_image, read_label_mask
-    from ..metrics import aggregate, axis_error_deg, is_success, score_sample
-    from ..motion import MotionParams
+
+    from ..data.dataset import choose, load_image, read_label_mask
+    from ..geometry.camera import CameraPose, rotation_errors_deg
+    from ..geometry.motion import MotionParams
     from .baselines import FreqMot, RandMot
+    from .metrics import aggregate, axis_error_deg, is_success, score_sample
     from .predictor import REFINE_POINTS
     if not predictor.baselines:
         from ..errors import WeightsError
@@ -188,7 +190,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                            np.repeat(np.arange(len(obj.link_names)), parts.shape[1])))
         cams = None
         if camera_noise is not None:
-            from ..dataset import camera_matrix_np
+            from ..data.dataset import camera_matrix_np
             cams = []
             for i in idx:
                 pose = data.meta[i]["pose"]
@@ -256,9 +258,9 @@ def _candidate_recalled(obj, gt_moving, gt, rng) -> bool:
     """With the true moving links ``gt_moving`` (L,) bool given, is the true joint ``gt`` among
     the unblocked geometric candidates of the part (``metrics.joint_matches`` at the recall
     tolerances)? On :data:`REFINE_POINTS` of the object's points, as refinement sees it."""
-    from ..dataset import choose
-    from ..joint_candidates import joint_candidates
-    from ..metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
+    from ..data.dataset import choose
+    from ..refinement.joint_candidates import joint_candidates
+    from .metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
     from .predictor import REFINE_POINTS
     r = choose(rng, len(obj.seg_points), REFINE_POINTS)
     pts, on = obj.seg_points[r].astype(np.float64), np.asarray(gt_moving, bool)[obj.seg_labels[r]]
@@ -271,7 +273,7 @@ def _candidate_recalled(obj, gt_moving, gt, rng) -> bool:
 def _label_masks(labels, root, sid: str):
     """(object, moving part) float maps of a sample's label mask ``labels`` (0 / 1 / 2; None:
     the sample has none, an error naming its file)."""
-    from ..dataset import label_mask_path
+    from ..data.dataset import label_mask_path
     from ..errors import InputError
     if labels is None:
         raise InputError(f"--refine-masks labels: {label_mask_path(root, sid)} is missing (render with --masks)")
@@ -281,7 +283,7 @@ def _label_masks(labels, root, sid: str):
 def _score_masks(ious: dict, pp, labels) -> None:
     """Append the IoU of the predicted object / moving-part masks with a sample's label mask
     ``labels`` (0 background, 1 static, 2 moving)."""
-    from ..render_compare import downsample
+    from ..refinement.render_compare import downsample
     for key, truth, pred in (("object", labels > 0, pp.object_mask), ("part", labels == 2, pp.part_mask)):
         t, q = downsample(truth.astype(np.float32), 64) >= 0.5, downsample(pred, 64) >= 0.5
         union = np.logical_or(t, q).sum()
@@ -335,7 +337,8 @@ def draw_grid(records: list, path, size: int = 192) -> None:
     """Rows: input image | ground-truth articulated shape | predicted articulated shape, both
     rendered from the input image's camera (moving points red, static grey)."""
     from PIL import Image, ImageDraw
-    from ..metrics import articulate
+
+    from .metrics import articulate
     rows = max(1, len(records))
     grid = Image.new("RGB", (3 * size, rows * size + 20), "white")
     d = ImageDraw.Draw(grid)

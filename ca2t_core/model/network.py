@@ -26,8 +26,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from ..motion import MOTION_TYPES
-from ..pose_bins import decode_poses
+from ..geometry.motion import MOTION_TYPES
+from ..geometry.pose_bins import decode_poses
 
 # Inference cameras stand back this factor beyond the tight fit of the rest state (the middle of
 # the renderer's framing margins, ``render_plan.FIT_MARGIN``).
@@ -243,7 +243,7 @@ def camera_matrices(angles, fov, distance):
     """(B, 3, 4) projections of normalized object points to grid_sample coordinates.
 
     ``angles`` (B, 3) degrees az/el/in-plane, ``fov`` (B,) vertical degrees, ``distance`` (B,)
-    normalized units, as in ``ca2t_core.camera.CameraPose`` (same rotation, same in-plane sign).
+    normalized units, as in ``ca2t_core.geometry.camera.CameraPose`` (same rotation, same in-plane sign).
     ``P @ [x, 1]`` = (gx w, gy w, w): gx, gy in [-1, 1] (x right, y down, the image corners at
     +-1: ``align_corners=False``), w the depth in front of the camera.
     """

@@ -13,16 +13,15 @@ of the training fov range and the distance that frames the unit box at that fov.
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..camera import UNIT_BOX_RADIUS, CameraPose, fit_distance
 from ..errors import InputError, WeightsError
-from ..frame import Normalization
-from ..motion import MotionParams
+from ..geometry.camera import UNIT_BOX_RADIUS, CameraPose, fit_distance
+from ..geometry.frame import Normalization
+from ..geometry.motion import MotionParams
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "ca2t_net.pt"
 SEG_CHUNK = 8192  # query points per segmentation pass (per-point work is independent in eval)
@@ -120,6 +119,7 @@ class Predictor:
     def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int = None,
                  threshold: float = None, refine="full", critic=None):
         import torch
+
         from ..config import Config
         from .network import CA2TNet
         self.path = Path(checkpoint) if checkpoint else DEFAULT_WEIGHTS
@@ -176,7 +176,8 @@ class Predictor:
         list of PointPrediction."""
         import torch
         import torch.nn.functional as F
-        from ..dataset import load_image
+
+        from ..data.dataset import load_image
         from .network import decode, images_to_tensor
         n = len(images)
         img = np.stack([load_image(im, self.config.resolution) for im in images])
@@ -249,8 +250,8 @@ class Predictor:
         ``refine``: None (the predictor's mode), True/"full", "snap", False/"raw" (see
         :meth:`refine_points`); ``object_mask``/``part_mask``: optional (H, W) [0, 1] target maps.
         """
-        from ..pseudo_parts import pseudo_parts
-        from ..sampling import sample_labeled, sample_per_part
+        from ..geometry.pseudo_parts import pseudo_parts
+        from ..geometry.sampling import sample_labeled, sample_per_part
         v, f = _check_mesh(vertices, faces)
         if face_parts is None:
             parts = pseudo_parts(v, f)
@@ -297,7 +298,7 @@ class Predictor:
                           moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs,
                           hypotheses=hypotheses)
 
-    # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refine) ------
+    # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refinement.refine) ------
     def refine_points(self, image, pp: PointPrediction, points, labels, part_probabilities, moving,
                       mode=None, object_mask=None, part_mask=None, true_pose=None, true_parts=None):
         """The network's answer ``pp`` / ``moving`` (P,) refined on the rest-state ``points``
@@ -307,8 +308,8 @@ class Predictor:
         image, else the network's own (``pp.object_mask`` / ``pp.part_mask``) where it has
         them, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
         oracle camera and moving parts of ``ca2t evaluate --oracle`` (see ``refine.refine``)."""
-        from ..dataset import load_image
-        from ..refine import refine as refine_hypotheses
+        from ..data.dataset import load_image
+        from ..refinement.refine import refine as refine_hypotheses
         mode = self.refine_mode if mode is None else refine_mode_of(mode)
         masks_from = "given" if part_mask is not None else "model"
         object_mask = getattr(pp, "object_mask", None) if object_mask is None else object_mask

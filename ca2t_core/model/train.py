@@ -64,6 +64,7 @@ def run(args) -> int:
 def apply_overrides(config, pairs):
     """``key=value`` strings (value parsed as JSON, else kept as a string) onto ``config``."""
     import dataclasses
+
     from ..errors import InputError
     names = {f.name for f in dataclasses.fields(config)}
     for pair in pairs:
@@ -92,7 +93,8 @@ def export_weights(checkpoint, out_path) -> int:
     """Write shippable weights: fp16 state dict + config + baseline statistics + training info.
     ``checkpoint`` is a path or a loaded checkpoint dict. Returns the file size in bytes."""
     import torch
-    ck = torch.load(checkpoint, map_location="cpu", weights_only=True) if not isinstance(checkpoint, dict) else checkpoint
+    ck = torch.load(checkpoint, map_location="cpu", weights_only=True) if not isinstance(checkpoint,
+                                                                                         dict) else checkpoint
     state = {k: (v.half() if v.is_floating_point() else v) for k, v in ck["model"].items()}
     atomic_save({"format": WEIGHTS_FORMAT, "config": ck["config"], "baselines": ck["baselines"],
                  "model": state, "trained": ck.get("trained", {})}, out_path)
@@ -164,6 +166,7 @@ class JsonlLog:
 def to_device(batch: dict, device) -> dict:
     """numpy batch -> tensors on ``device`` (images as (B, 3, H, W) float in [0, 1])."""
     import torch
+
     from .network import images_to_tensor
     out = {}
     for k, v in batch.items():
@@ -201,8 +204,9 @@ def validate(model, groups, config, device, max_samples: int) -> dict:
     accuracy; ``ca2t evaluate`` gives the full part-level Table 2)."""
     import numpy as np
     import torch
-    from ..camera import rotation_errors_deg
-    from ..dataset import collate_groups
+
+    from ..data.dataset import collate_groups
+    from ..geometry.camera import rotation_errors_deg
     from .losses import ca2t_loss
     from .network import decode
     n_groups = len(groups)
@@ -238,13 +242,13 @@ def validate(model, groups, config, device, max_samples: int) -> dict:
 
 # ---- training --------------------------------------------------------------------------------
 def train(args) -> int:
-    import numpy as np
     import torch
     import torch.distributed as dist
     from torch.utils.data import DataLoader, DistributedSampler
     from tqdm import tqdm
+
     from ..config import preset
-    from ..dataset import RenderedDataset, ViewGroups, collate_groups, present_samples
+    from ..data.dataset import RenderedDataset, ViewGroups, collate_groups, present_samples
     from ..errors import InputError
     from .baselines import baseline_statistics
     from .losses import ca2t_loss

@@ -1,0 +1,8 @@
+"""File formats: reading and writing what users and simulators hand over.
+
+Owns Wavefront OBJ/MTL (``objfile``), the PartNet-Mobility object folder (``partnet``: the loader
+that reads a real download and the writer of the generator's objects), the one photo loader
+(``image_io``), and the simulator exports URDF (``urdf_export``) and MJCF (``mjcf_export``).
+
+May import: ``geometry``, ``errors``, ``config``.
+"""

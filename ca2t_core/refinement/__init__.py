@@ -1,0 +1,10 @@
+"""Checking an answer against the mesh and the photo: the joint chosen among the mesh's own.
+
+Owns the joint candidates drawn from the mesh's geometry (``joint_candidates``), snapping a
+predicted joint onto them (``snap``), render-and-compare of silhouettes and label masks
+(``render_compare``), the drawings the joint critic checks (``hypothesis_view``) and refinement,
+which puts them together (``refine``). The critic itself is a network and lives in ``model``;
+refinement is handed one and only calls its ``score``.
+
+May import: ``geometry``, ``errors``, ``config``. numpy (and scipy) only, no torch.
+"""

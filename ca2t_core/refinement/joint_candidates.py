@@ -1,0 +1,341 @@
+"""Joint candidates from geometry: where a moving part can hinge or slide, given its body.
+
+A person fixing a predicted joint does not think in free numbers: a door hinges on one of its
+edges, a drawer slides along one of its box axes, a knob turns about its own centre, and the part
+never passes through the body. This module turns that into a finite list of joints for one part:
+
+- :func:`oriented_box`: the part's box in the normalized frame; the object's own axes when the
+  part is (nearly) aligned with them (procedural and most modelled furniture), else its PCA box.
+- :class:`BodyGrid`: a voxel grid of the rest-state object (body and part together, so the part
+  closes the opening it covers) with the cells inside the closed shell (flood fill from outside)
+  and the cells next to the body's surface.
+- :func:`joint_candidates`: revolute about each of the box's 12 edge lines, the 4 edges of its main
+  face plane (:func:`slab_edge_lines`: a door's own edges when a handle or a lip widens its box),
+  the 3 lines through where it meets the body (:func:`attachment_lines`: levers, spouts) and the
+  3 lines through its centre (dials, knobs), prismatic along each box axis (small parts may be
+  pressed into their housing); every one in both directions,
+  each with the share of the part's points the motion drives into the body (:meth:`BodyGrid.penetration`)
+  and, for edges, how much of the edge lies along the body (``contact``).
+
+Points only (the rest-state surface samples the network already uses), so the same code serves a
+user's mesh and a rendered dataset's stored points. numpy only; one grid is a few milliseconds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
+
+GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
+                             # unit box, coarse enough that a few thousand samples close the shell
+GRID_PAD = 0.6               # grid margin around the object, normalized units (parts leave it when moved)
+FRAME_ALIGNED_SLACK = 1.3    # keep the frame-aligned box unless the PCA box is this much smaller
+PENETRATION_FRACTIONS = (0.25, 0.5, 0.75, 1.0)  # shares of the magnitude at which the part is tested
+PENETRATION_LIMIT = 0.08     # a candidate driving more than this share of points into the body is dropped
+# ... for a slide (tested against the body's own cells, sliding along a surface allowed): on 300
+# held-out procedural images (generator seed 424242, true magnitudes) 0.15 keeps 98.7% of the
+# true slides (0.08: 91.7%; the proximity test of before kept 84%) and still blocks 25% of the
+# reversed ones; the critic sorts out the rest.
+SLIDE_PENETRATION_LIMIT = 0.15
+SMALL_PART = 0.18            # parts whose largest side is under this (normalized) are buttons, knobs:
+                             # a slide may press them into their housing (joint_options.SMALL_RATIO)
+PLANE_BIN = 0.01             # bin (normalized units) of the histogram that finds a part's main face plane
+PLANE_MIN_SHARE = 0.2        # the main plane must hold this share of the part's points
+ATTACH_RADIUS = 0.03         # part points this close to the body are where the part is attached
+PENETRATION_POINTS = 192     # part points tested (evenly strided), enough for a share of a few percent
+DEFAULT_MAGNITUDE = {REVOLUTE: np.radians(60.0), PRISMATIC: 0.25}  # when the prediction is of the other type
+
+
+@dataclass(frozen=True)
+class PartBox:
+    """An oriented box: ``center`` (3,), ``axes`` (3, 3) one unit axis per row, ``half`` (3,) half
+    extents along them; normalized units."""
+
+    center: np.ndarray
+    axes: np.ndarray
+    half: np.ndarray
+
+    def edge_lines(self):
+        """The 12 edges as (point (3,), direction (3,), half length) triples: 4 per box axis."""
+        out = []
+        for k in range(3):
+            i, j = [a for a in range(3) if a != k]
+            for si in (-1.0, 1.0):
+                for sj in (-1.0, 1.0):
+                    p = self.center + si * self.half[i] * self.axes[i] + sj * self.half[j] * self.axes[j]
+                    out.append((p, self.axes[k].copy(), float(self.half[k])))
+        return out
+
+
+def oriented_box(points) -> PartBox:
+    """The box of (N, 3) points: frame-aligned unless the PCA box is clearly tighter.
+
+    Volumes are compared with a small thickness floor (a flat door has zero volume).
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    lo, hi = p.min(0), p.max(0)
+    aligned = PartBox((lo + hi) / 2.0, np.eye(3), (hi - lo) / 2.0)
+    if len(p) < 4:
+        return aligned
+    _, _, vt = np.linalg.svd(p - p.mean(0), full_matrices=False)
+    local = p @ vt.T
+    llo, lhi = local.min(0), local.max(0)
+    floor = 0.01
+
+    def volume(half):
+        return float(np.prod(np.maximum(2.0 * half, floor)))
+    pca = PartBox(((llo + lhi) / 2.0) @ vt, vt, (lhi - llo) / 2.0)
+    return pca if volume(pca.half) * FRAME_ALIGNED_SLACK < volume(aligned.half) else aligned
+
+
+_SHELLS = {}   # (cells, pad, point count, hash of the sorted points) -> (lo, h, shape, inside)
+
+
+class BodyGrid:
+    """Voxel occupancy of the rest-state object around one moving part.
+
+    ``body_points`` (B, 3) and ``part_points`` (M, 3), normalized frame. ``inside``: cells enclosed
+    by the object's shell (not reachable from the grid's border through empty cells), minus the
+    shell itself; ``near_body``: cells holding a body point or next to one. Calibrated on
+    procedural objects: 1% of true joints exceed :data:`PENETRATION_LIMIT`, half of the
+    reversed ones do.
+    """
+
+    def __init__(self, body_points, part_points, cells: int = GRID_CELLS, pad: float = GRID_PAD):
+        body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
+        part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+        allp = np.concatenate([body, part])
+        # The shell and its inside depend on all the points only, not on which are the part:
+        # refinement asks for one grid per candidate part set of the same object.
+        key = (cells, pad, len(allp), hash(np.sort(allp, axis=0).tobytes()))
+        if key not in _SHELLS:
+            lo = allp.min(0) - pad
+            h = float((allp.max(0) + pad - lo).max()) / cells
+            shape = tuple(np.ceil((allp.max(0) + pad - lo) / h).astype(int) + 1)
+            self.lo, self.h, self.shape = lo, h, shape
+            shell = _dilate(self._occupancy(allp), 1)
+            from scipy.ndimage import binary_fill_holes  # 6-neighbour: not reachable from the border
+            if len(_SHELLS) >= 8:
+                _SHELLS.pop(next(iter(_SHELLS)))
+            _SHELLS[key] = (lo, h, shape, binary_fill_holes(shell) & ~shell)
+        self.lo, self.h, self.shape, self.inside = _SHELLS[key]
+        self.body = self._occupancy(body) if len(body) else np.zeros(self.shape, bool)
+        self.body_points = body
+        self._normals = None
+        self.near_body = _dilate(self.body, 1)
+
+    def _cells(self, points):
+        idx = np.floor((np.asarray(points, dtype=np.float64) - self.lo) / self.h).astype(np.int64)
+        ok = np.all((idx >= 0) & (idx < np.array(self.shape)), axis=1)
+        return idx, ok
+
+    def _occupancy(self, points) -> np.ndarray:
+        g = np.zeros(self.shape, bool)
+        idx, ok = self._cells(points)
+        g[idx[ok, 0], idx[ok, 1], idx[ok, 2]] = True
+        return g
+
+    def lookup(self, grid: np.ndarray, points) -> np.ndarray:
+        """(N,) bool: ``grid`` at the cells of (N, 3) points (False outside the grid)."""
+        idx, ok = self._cells(points)
+        out = np.zeros(len(idx), bool)
+        out[ok] = grid[idx[ok, 0], idx[ok, 1], idx[ok, 2]]
+        return out
+
+    def penetration(self, part_points, motion: MotionParams, fractions=PENETRATION_FRACTIONS) -> float:
+        """Largest share, over ``fractions`` of the magnitude, of the part's (M, 3) points that the
+        motion takes into the body: into the enclosed inside when they were not inside at rest,
+        or next to the body's surface when they were not at rest. A slide is tested against the
+        body's own cells, not the cells next to them: a sash or a lid slides along the frame or
+        the top it touches, and only crossing a surface (or entering the closed inside) blocks it."""
+        p = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+        if len(p) == 0:
+            return 0.0
+        surface = self.body if motion.type == PRISMATIC else self.near_body
+        inside0 = self.lookup(self.inside, p)
+        near0 = self.lookup(surface, p)
+        # every fraction in one lookup: (F * M, 3)
+        q = np.concatenate([apply_motion(p, motion, t) for t in fractions])
+        hit = self.lookup(surface, q) & ~np.tile(near0, len(fractions))
+        if motion.type == PRISMATIC and hit.any():
+            hit[hit] = ~self.along_surface(q[hit], motion.axis)
+        bad = (self.lookup(self.inside, q) & ~np.tile(inside0, len(fractions))) | hit
+        return float(bad.reshape(len(fractions), -1).mean(1).max())
+
+    def along_surface(self, points, direction) -> np.ndarray:
+        """(N,) bool: the body's surface in the cell of each of (N, 3) ``points`` is parallel to
+        ``direction`` (its normal at over 60 degrees to it): a slide there runs along the
+        surface, as a sash along its frame or over the pane beside it, and crosses nothing."""
+        if self._normals is None:
+            self._normals = self._cell_normals()
+        idx, ok = self._cells(points)
+        out = np.zeros(len(idx), bool)
+        n = self._normals[idx[ok, 0], idx[ok, 1], idx[ok, 2]]
+        out[ok] = np.abs(n @ np.asarray(direction, dtype=np.float64)) < 0.5
+        return out
+
+    def _cell_normals(self) -> np.ndarray:
+        """(X, Y, Z, 3) the body's surface normal in each cell: the least-spread direction of its
+        points in the cell and the 26 around it (zero where fewer than 4)."""
+        idx, ok = self._cells(self.body_points)
+        p, idx = self.body_points[ok], idx[ok]
+        flat = np.ravel_multi_index(idx.T, self.shape)
+        size = int(np.prod(self.shape))
+        n = np.bincount(flat, minlength=size).astype(np.float64)
+        s1 = np.stack([np.bincount(flat, p[:, a], size) for a in range(3)], -1)
+        s2 = np.stack([np.bincount(flat, p[:, a] * p[:, b], size) for a in range(3) for b in range(3)], -1)
+        grids = [g.reshape(self.shape + g.shape[1:]) for g in (n, s1, s2)]
+        summed = []
+        for g in grids:   # box-sum over the 3x3x3 neighbourhood
+            acc = g.copy()
+            for axis in range(3):
+                shifted = np.zeros_like(acc)
+                sl = [slice(None)] * acc.ndim
+                a, b = list(sl), list(sl)
+                a[axis], b[axis] = slice(1, None), slice(None, -1)
+                shifted[tuple(a)] += acc[tuple(b)]
+                shifted[tuple(b)] += acc[tuple(a)]
+                acc = acc + shifted
+            summed.append(acc)
+        cnt, m1, m2 = summed
+        safe = np.maximum(cnt, 1.0)[..., None]
+        mean = m1 / safe
+        cov = m2.reshape(self.shape + (3, 3)) / safe[..., None] - mean[..., :, None] * mean[..., None, :]
+        normals = np.zeros(self.shape + (3,))
+        has = cnt >= 4
+        if has.any():
+            _, vec = np.linalg.eigh(cov[has])
+            normals[has] = vec[:, :, 0]
+        return normals
+
+
+def _dilate(g: np.ndarray, steps: int) -> np.ndarray:
+    """6-neighbour dilation of a bool grid ``steps`` times."""
+    out = g.copy()
+    for _ in range(steps):
+        d = out.copy()
+        d[1:] |= out[:-1]
+        d[:-1] |= out[1:]
+        d[:, 1:] |= out[:, :-1]
+        d[:, :-1] |= out[:, 1:]
+        d[:, :, 1:] |= out[:, :, :-1]
+        d[:, :, :-1] |= out[:, :, 1:]
+        out = d
+    return out
+
+
+@dataclass(frozen=True)
+class JointCandidate:
+    """One geometric joint of a part. ``motion``: axis in the direction whose positive magnitude
+    is tested, origin on the line, magnitude the one tested; ``kind``: "edge", "centre" or
+    "slide" ("slab": an edge of the part's main face plane; "attach": a line through where the
+    part meets the body); ``contact``: share of an edge's length along the body (0 for the
+    others); ``penetration``: :meth:`BodyGrid.penetration` of the motion, ``limit`` the share
+    above which it is blocked."""
+
+    motion: MotionParams
+    kind: str
+    contact: float
+    penetration: float
+    limit: float = PENETRATION_LIMIT
+
+    @property
+    def blocked(self) -> bool:
+        return self.penetration > self.limit
+
+
+def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid = None) -> list:
+    """Every candidate joint of a part, in both directions, with its penetration and contact.
+
+    ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
+    ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
+    default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
+    direction (a flat part's coincident edges) are listed once. Returns 52 revolute + 6
+    prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
+    """
+    part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    tested = part[::max(1, len(part) // PENETRATION_POINTS)]
+    mags = dict(DEFAULT_MAGNITUDE)
+    mags.update({k: abs(float(v)) for k, v in (magnitudes or {}).items() if v and np.isfinite(v)})
+    grid = grid or BodyGrid(body_points, part)
+    box = oriented_box(part)
+    lines = [(p, d, hl, "edge") for p, d, hl in box.edge_lines()]
+    lines += [(box.center.copy(), box.axes[k].copy(), float(box.half[k]), "centre") for k in range(3)]
+    lines += [(p, d, hl, "slab") for p, d, hl in slab_edge_lines(part, box)]
+    lines += [(p, d, hl, "attach") for p, d, hl in attachment_lines(part, body_points, box)]
+    kept = []
+    for p, d, hl, kind in lines:
+        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < 0.01
+               for p2, d2, _, _ in kept):
+            continue
+        kept.append((p, d, hl, kind))
+    out = []
+    for p, d, hl, kind in kept:
+        contact = 0.0
+        if kind in ("edge", "slab"):
+            along = p[None] + np.linspace(-hl, hl, 9)[:, None] * d[None]
+            contact = float(grid.lookup(grid.near_body, along).mean())
+        for sign in (1.0, -1.0):
+            m = MotionParams(REVOLUTE, sign * d, p, mags[REVOLUTE])
+            out.append(JointCandidate(m, kind, contact, grid.penetration(tested, m)))
+    slide_limit = 1.0 if 2.0 * float(box.half.max()) < SMALL_PART else SLIDE_PENETRATION_LIMIT
+    for k in range(3):
+        for sign in (1.0, -1.0):
+            m = MotionParams(PRISMATIC, sign * box.axes[k], box.center, mags[PRISMATIC])
+            out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m), slide_limit))
+    return out
+
+
+def slab_edge_lines(part_points, box: PartBox) -> list:
+    """The edges of the part's main face planes, as (point, direction, half length) triples.
+
+    A face plane is a histogram bin (:data:`PLANE_BIN`) along a box axis that holds at least
+    :data:`PLANE_MIN_SHARE` of the points (a door's front and back, where points are spread by
+    area); the axis is the one whose fullest bin holds most. Each such plane gives 4 edges: the
+    extents of the points within a bin of it along the other two box axes. A handle, a lip or a
+    frame of the part lies off those planes, so these edges are the panel's own where the box's
+    edges are not. Empty when no plane holds enough of the points."""
+    p = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    if len(p) < 20:
+        return []
+    local = (p - box.center) @ box.axes.T
+    best = None
+    for k in range(3):
+        x = local[:, k]
+        n_bins = max(1, int(np.ceil((x.max() - x.min()) / PLANE_BIN)))
+        counts, edges = np.histogram(x, bins=n_bins)
+        if best is None or counts.max() > best[1].max():
+            best = (k, counts, edges)
+    k, counts, edges = best
+    i, j = [a for a in range(3) if a != k]
+    out = []
+    for b in np.flatnonzero(counts >= PLANE_MIN_SHARE * len(p))[:2]:
+        c = 0.5 * (edges[b] + edges[b + 1])
+        on = np.abs(local[:, k] - c) <= PLANE_BIN
+        lo, hi = local[on].min(0), local[on].max(0)
+        for along, across in ((i, j), (j, i)):
+            mid = 0.5 * (lo[along] + hi[along])
+            for end in (lo[across], hi[across]):
+                q = np.zeros(3)
+                q[k], q[along], q[across] = c, mid, end
+                out.append((box.center + q @ box.axes, box.axes[along].copy(), 0.5 * float(hi[along] - lo[along])))
+    return out
+
+
+def attachment_lines(part_points, body_points, box: PartBox) -> list:
+    """Lines along the 3 box axes through the centroid of the part's points within
+    :data:`ATTACH_RADIUS` of the body: a lever, a spout or a handle turns about where it meets
+    the body, not about its box. Empty when the part touches the body nowhere."""
+    from scipy.spatial import cKDTree
+    body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
+    part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    if len(body) == 0 or len(part) == 0:
+        return []
+    dist, _ = cKDTree(body).query(part, distance_upper_bound=ATTACH_RADIUS)
+    touching = part[np.isfinite(dist)]
+    if len(touching) < 3:
+        return []
+    c = touching.mean(0)
+    return [(c.copy(), box.axes[k].copy(), float(box.half[k])) for k in range(3)]

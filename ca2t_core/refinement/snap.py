@@ -1,0 +1,116 @@
+"""Snapping: the network's free-number joint replaced by the geometric candidate it meant.
+
+The network regresses axis, origin and magnitude; ``joint_candidates`` lists the joints the
+part's geometry allows. Each unblocked candidate gets a cost against the network's output
+(:func:`candidate_cost`): the angle between the axes (signed: a flipped axis is another motion),
+the distance from the predicted origin to the candidate's line (revolute), the type probability,
+and for hinge edges how little of the edge lies along the body. :func:`snap_motion` takes the
+cheapest candidate within ``tolerance`` degrees of the predicted axis and keeps the raw
+prediction where there is none, so odd parts keep the network's answer. The snapped joint keeps
+the predicted magnitude (and, should the type change, the candidate's tested one).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..geometry.motion import REVOLUTE, MotionParams
+from .joint_candidates import JointCandidate
+
+SNAP_TOLERANCE_DEG = 35.0     # a 30-degree tilt still snaps; the frame diagonal (54.7) does not
+ANGLE_SCALE_DEG = 25.0       # cost 1 per this many degrees between the axes
+ORIGIN_SCALE = 0.25          # cost 1 per this distance (normalized units) from the predicted origin
+CONTACT_WEIGHT = 0.3         # cost of a hinge edge that touches the body nowhere
+FLIP_COST = 1.5             # the opposite direction of a line the network found (a sign error)
+CENTRE_COST = 0.3            # a line through the part's centre (knob, dial): a little less likely than an edge
+
+
+@dataclass(frozen=True)
+class SnapResult:
+    """The joint chosen for one part: ``motion`` (canonical, normalized frame), the ``candidate``
+    it came from (None: the raw prediction kept), its ``cost`` and ``angle_deg`` to the
+    predicted axis."""
+
+    motion: MotionParams
+    candidate: JointCandidate | None
+    cost: float
+    angle_deg: float
+
+    @property
+    def snapped(self) -> bool:
+        return self.candidate is not None
+
+
+def axis_angle_deg(a, b) -> float:
+    """Angle in degrees (0..180) between two 3-vectors."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    return float(np.degrees(math.atan2(np.linalg.norm(np.cross(a, b)), float(a @ b))))
+
+
+def line_distance(point, origin, axis) -> float:
+    """Distance from ``point`` (3,) to the line through ``origin`` along unit ``axis``."""
+    d = np.asarray(point, dtype=np.float64) - np.asarray(origin, dtype=np.float64)
+    return float(np.linalg.norm(d - (d @ axis) * axis))
+
+
+def candidate_cost(candidate: JointCandidate, predicted: MotionParams, type_probability: float,
+                   origin_weight: float = 1.0, flip_cost: float = None) -> float:
+    """Disagreement of ``candidate`` with the network's ``predicted`` motion (canonical sign),
+    whose type has probability ``type_probability``; lower is better. ``origin_weight`` scales
+    the origin term (an alternative part was not what the network located). ``flip_cost``: None
+    scores the signed angle between the axes; a number scores the angle between the lines plus
+    that cost when the direction is the opposite one."""
+    m = candidate.motion
+    angle = axis_angle_deg(m.axis, predicted.axis)
+    if flip_cost is None:
+        cost = angle / ANGLE_SCALE_DEG
+    else:
+        cost = min(angle, 180.0 - angle) / ANGLE_SCALE_DEG + (flip_cost if angle > 90.0 else 0.0)
+    p_type = type_probability if m.type == predicted.type else 1.0 - type_probability
+    cost += -math.log(max(p_type, 1e-4))
+    if m.type == REVOLUTE:
+        if predicted.type == REVOLUTE:
+            cost += origin_weight * line_distance(predicted.origin, m.origin, m.axis) / ORIGIN_SCALE
+        cost += CONTACT_WEIGHT * (1.0 - candidate.contact) if candidate.kind in ("edge", "slab") else CENTRE_COST
+    return cost
+
+
+def ranked_candidates(candidates, predicted: MotionParams, type_probability: float,
+                      tolerance: float = SNAP_TOLERANCE_DEG, signed: bool = True,
+                      origin_weight: float = 1.0) -> list:
+    """[(cost, candidate)] of the unblocked candidates within ``tolerance`` degrees of the
+    predicted axis, cheapest first. ``signed=False`` also admits the opposite direction of a
+    line (the network's sign wrong), measured as the angle between the lines, at
+    :data:`FLIP_COST`."""
+    out = []
+    for c in candidates:
+        if c.blocked:
+            continue
+        angle = axis_angle_deg(c.motion.axis, predicted.axis)
+        if (angle if signed else min(angle, 180.0 - angle)) > tolerance:
+            continue
+        out.append((candidate_cost(c, predicted, type_probability, origin_weight,
+                                   None if signed else FLIP_COST), c))
+    out.sort(key=lambda t: t[0])
+    return out
+
+
+def snapped_motion(candidate: JointCandidate, predicted: MotionParams) -> MotionParams:
+    """The candidate's joint with the predicted magnitude (its own tested one for another type)."""
+    m = candidate.motion
+    mag = predicted.magnitude if m.type == predicted.type else m.magnitude
+    return MotionParams(m.type, m.axis, m.origin, abs(mag)).canonical()
+
+
+def snap_motion(predicted: MotionParams, type_probability: float, candidates,
+                tolerance: float = SNAP_TOLERANCE_DEG) -> SnapResult:
+    """The cheapest unblocked candidate within ``tolerance`` degrees (signed) of the predicted
+    axis, or the raw ``predicted`` motion when none is."""
+    ranked = ranked_candidates(candidates, predicted, type_probability, tolerance)
+    if not ranked:
+        return SnapResult(predicted.canonical(), None, math.inf, math.nan)
+    cost, best = ranked[0]
+    return SnapResult(snapped_motion(best, predicted), best, cost,
+                      axis_angle_deg(best.motion.axis, predicted.axis))
