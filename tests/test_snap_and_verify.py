@@ -179,17 +179,19 @@ def test_a_photo_that_does_not_decide_keeps_the_network_magnitude(cabinet):
     assert abs(hyps[0].motion.axis[2]) == pytest.approx(1.0)  # the joint still snaps to the hinge
 
 
-def test_without_a_part_mask_another_magnitude_needs_a_gain_in_the_render_score(cabinet, monkeypatch):
-    import ca2t_core.refinement.refine as R
+def test_without_a_part_mask_another_magnitude_needs_a_gain_in_the_render_score(cabinet):
+    from dataclasses import replace
+
+    from ca2t_core.refinement.refine import DEFAULT_SETTINGS, ByMasks
     points, labels = cabinet
     truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(70)).canonical()
     pose, obj_mask, _ = true_view(points, labels, 2, truth)
     guess = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(40)).canonical()
     args = (points, labels, np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), guess, 0.95, pose)
-    monkeypatch.setitem(R.MAGNITUDE_GAIN, "silhouette", 0.0)
-    free = refine(*args, object_mask=obj_mask, mode="full")[0]
-    monkeypatch.setitem(R.MAGNITUDE_GAIN, "silhouette", np.inf)
-    kept = refine(*args, object_mask=obj_mask, mode="full")[0]
+    def gain(silhouette):
+        return replace(DEFAULT_SETTINGS, magnitude_gain=ByMasks(silhouette, 0.12, 0.0))
+    free = refine(*args, object_mask=obj_mask, mode="full", settings=gain(0.0))[0]
+    kept = refine(*args, object_mask=obj_mask, mode="full", settings=gain(np.inf))[0]
     assert kept.motion.magnitude == pytest.approx(guess.magnitude)
     assert abs(np.degrees(free.motion.magnitude - truth.magnitude)) < abs(np.degrees(guess.magnitude - truth.magnitude))
 
@@ -244,7 +246,7 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
     seen = []
 
-    def recording(points, labels, hyps, pose, targets, gain, fixed_camera=False, prior_weight=0.0):
+    def recording(points, labels, hyps, pose, targets, gain, fixed_camera=False, prior_weight=0.0, settings=None):
         seen.append((targets, gain))
         return hyps
     monkeypatch.setattr(R, "_render_and_compare", recording)
@@ -255,7 +257,8 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
                             np.array([0.05, 0.2, 0.9]), np.array([False, False, True]), "full")
     ((targets, gain),) = seen
     assert not targets.estimated and targets.part is not None  # the masks, not the photo's estimate
-    assert gain == R.MAGNITUDE_GAIN["model"]  # the model's own part mask does not decide the magnitude alone
+    # the model's own part mask does not decide the magnitude alone
+    assert gain == R.DEFAULT_SETTINGS.magnitude_gain.model
     np.testing.assert_allclose(targets.part.mean(), part_mask.mean(), rtol=1e-5)
 
 
@@ -288,7 +291,7 @@ def test_a_mask_that_is_nowhere_sure_gives_way_to_the_photo(cabinet):
 
 
 def test_the_runners_up_kept_offer_other_parts_not_only_lines_of_one():
-    from ca2t_core.refinement.refine import HYPOTHESES_KEPT, HYPOTHESES_PER_PART_SET, Hypothesis, _kept
+    from ca2t_core.refinement.refine import DEFAULT_SETTINGS, Hypothesis, _kept
     motion = MotionParams(REVOLUTE, [0, 0, 1], [0.3, -0.3, 0.0], 0.5)
     pose = CameraPose(20, 15, 0, 40, 2.2)
     ranked = [Hypothesis(np.array([False, True, False]), motion, pose, 1.0 - 0.01 * k) for k in range(12)]
@@ -297,8 +300,8 @@ def test_the_runners_up_kept_offer_other_parts_not_only_lines_of_one():
     kept = _kept(ranked)
     assert kept[0] is ranked[0] and [h.score for h in kept] == sorted((h.score for h in kept), reverse=True)
     sets = [tuple(h.moving_parts) for h in kept]
-    assert len(kept) <= HYPOTHESES_KEPT and len(set(sets)) == 3
-    assert all(sets.count(s) <= HYPOTHESES_PER_PART_SET for s in set(sets))
+    assert len(kept) <= DEFAULT_SETTINGS.hypotheses_kept and len(set(sets)) == 3
+    assert all(sets.count(s) <= DEFAULT_SETTINGS.hypotheses_per_part_set for s in set(sets))
 
 
 def test_hypotheses_have_a_persons_label_and_the_critics_score():
@@ -311,3 +314,28 @@ def test_hypotheses_have_a_persons_label_and_the_critics_score():
     assert hypothesis_label({**base, "source": "network"}) == "Hinge (network's axis)"
     assert hypothesis_score_text({**base, "critic_score": 2.5}) == "critic 2.50"
     assert hypothesis_score_text({**base, "critic_score": None}) == "match 1.23"
+
+
+def test_refinement_settings_come_through_the_predictor(cabinet, tmp_path):
+    """A benchmark sweeps refinement through the Predictor: the settings it is given reach
+    ``refine()`` (fewer hypotheses kept, a narrower line budget) without touching module state."""
+    from dataclasses import replace
+
+    from ca2t_core.model.predictor import Predictor
+    from ca2t_core.refinement.refine import DEFAULT_SETTINGS, RefineSettings
+
+    import addon_support as S
+    mesh = S.cabinet().mesh()
+    parts = None  # its connected components: the body and two doors
+    narrow = replace(DEFAULT_SETTINGS, hypotheses_kept=2, joints_per_part=1, critic_hypotheses=1)
+    image = np.full((96, 96, 3), 128, np.uint8)
+    wide = Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"), critic=False).predict(
+        image, mesh.vertices, mesh.faces, face_parts=parts)
+    few = Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"), critic=False, refine_settings=narrow).predict(
+        image, mesh.vertices, mesh.faces, face_parts=parts)
+    assert len(few.hypotheses) <= 2 < len(wide.hypotheses)
+    assert DEFAULT_SETTINGS == RefineSettings()  # the shipped values were not changed by the run
+    with pytest.raises(ValueError, match="joints_per_part"):
+        RefineSettings(joints_per_part=0)
+    with pytest.raises(TypeError, match="RefineSettings"):
+        Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"), refine_settings={"joints_per_part": 3})

@@ -32,7 +32,7 @@ from ..geometry.camera import CameraPose
 from ..geometry.motion import REVOLUTE, MotionParams
 from ..refinement.hypothesis_view import VIEW_SIZE, draw_hypothesis, object_window, photo_view, rest_buffers
 from ..refinement.joint_candidates import BodyGrid, joint_candidates
-from ..refinement.refine import MAX_BODY_SHARE
+from ..refinement.refine import DEFAULT_SETTINGS
 from .metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
 
 CHECKPOINT_FORMAT = "ca2t-joint-critic-checkpoint/1"
@@ -138,7 +138,7 @@ class HypothesisSampler:
     def other_parts(self, obj: int, moving: np.ndarray) -> list:
         pts, lab = self.points[obj]
         share = np.bincount(lab, minlength=len(moving)) / len(lab)
-        return [p for p in range(len(moving)) if not moving[p] and 0 < share[p] <= MAX_BODY_SHARE]
+        return [p for p in range(len(moving)) if not moving[p] and 0 < share[p] <= DEFAULT_SETTINGS.max_body_share]
 
     def group(self, i: int, rng: np.random.Generator, k: int = GROUP):
         """(photo (3, S, S), views (k, 4, S, S), kinds [str]) of image ``i``; views[0] is true."""

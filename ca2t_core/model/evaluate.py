@@ -159,7 +159,6 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     from ..geometry.motion import MotionParams
     from .baselines import FreqMot, RandMot
     from .metrics import aggregate, axis_error_deg, is_success, score_sample
-    from .predictor import REFINE_POINTS
     if not predictor.baselines:
         from ..errors import WeightsError
         raise WeightsError(f"{predictor.path} holds no baseline statistics; use a checkpoint written by `ca2t train`")
@@ -209,13 +208,14 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 _score_masks(mask_ious, pp, labels)
             hyps = None
             if refine != "raw":
-                r = choose(rng, len(obj.seg_points), REFINE_POINTS)
+                r = choose(rng, len(obj.seg_points), predictor.refine_settings.points)
                 masks = _label_masks(labels, data.root, data.ids[i]) if label_masks else (None, None)
                 pp, moving, hyps = predictor.refine_points(
                     image, pp, obj.seg_points[r], obj.seg_labels[r], mean, moving, refine, *masks,
                     true_pose=CameraPose.from_dict(meta["pose"]) if "camera" in oracles else None,
                     true_parts=data.moving_links[i] if "part" in oracles else None)
-            recall.append(_candidate_recalled(obj, data.moving_links[i], gt, np.random.default_rng([seed, i, 7])))
+            recall.append(_candidate_recalled(obj, data.moving_links[i], gt, np.random.default_rng([seed, i, 7]),
+                                              predictor.refine_settings.points))
             seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
             seg_pts, seg_lab = obj.seg_points[seg], obj.seg_labels[seg]
             gt_moving = data.moving_links[i][seg_lab]
@@ -254,15 +254,14 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     return table, qualitative
 
 
-def _candidate_recalled(obj, gt_moving, gt, rng) -> bool:
+def _candidate_recalled(obj, gt_moving, gt, rng, n_points: int) -> bool:
     """With the true moving links ``gt_moving`` (L,) bool given, is the true joint ``gt`` among
     the unblocked geometric candidates of the part (``metrics.joint_matches`` at the recall
-    tolerances)? On :data:`REFINE_POINTS` of the object's points, as refinement sees it."""
+    tolerances)? On ``n_points`` of the object's points (``RefineSettings.points``), as refinement sees it."""
     from ..data.dataset import choose
     from ..refinement.joint_candidates import joint_candidates
     from .metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
-    from .predictor import REFINE_POINTS
-    r = choose(rng, len(obj.seg_points), REFINE_POINTS)
+    r = choose(rng, len(obj.seg_points), n_points)
     pts, on = obj.seg_points[r].astype(np.float64), np.asarray(gt_moving, bool)[obj.seg_labels[r]]
     if not on.any() or on.all():
         return False

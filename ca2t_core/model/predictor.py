@@ -22,6 +22,9 @@ from ..errors import InputError, WeightsError
 from ..geometry.camera import UNIT_BOX_RADIUS, CameraPose, fit_distance
 from ..geometry.frame import Normalization
 from ..geometry.motion import MotionParams
+from ..refinement.refine import DEFAULT_SETTINGS, RefineSettings
+
+__all__ = ["DEFAULT_WEIGHTS", "PointPrediction", "Prediction", "Predictor", "load_checkpoint", "refine_mode_of"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "ca2t_net.pt"
 SEG_CHUNK = 8192  # query points per segmentation pass (per-point work is independent in eval)
@@ -114,10 +117,13 @@ def load_checkpoint(path):
 class Predictor:
     """CA2T-Net loaded once from ``checkpoint`` (default: the shipped weights
     ``ca2t_core/weights/ca2t_net.pt``). ``points_per_part`` (default config.part_points = 100)
-    and ``threshold`` (default config.movable_threshold = 0.5) as in the paper's inference."""
+    and ``threshold`` (default config.movable_threshold = 0.5) as in the paper's inference.
+    ``refine``: the refinement mode; ``refine_settings``: its tuning values (``RefineSettings``,
+    default the shipped ones); ``critic``: see :attr:`critic`."""
 
-    def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int = None,
-                 threshold: float = None, refine="full", critic=None):
+    def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int | None = None,
+                 threshold: float | None = None, refine="full", critic=None,
+                 refine_settings: RefineSettings = DEFAULT_SETTINGS):
         import torch
 
         from ..config import Config
@@ -139,6 +145,9 @@ class Predictor:
         self.points_per_part = int(points_per_part or self.config.part_points)
         self.threshold = float(self.config.movable_threshold if threshold is None else threshold)
         self.refine_mode = refine_mode_of(refine)
+        if not isinstance(refine_settings, RefineSettings):
+            raise TypeError(f"refine_settings must be a RefineSettings, not {type(refine_settings).__name__}")
+        self.refine_settings = refine_settings
         self._critic_spec = critic
         self._critic = None
 
@@ -179,45 +188,47 @@ class Predictor:
 
         from ..data.dataset import load_image
         from .network import decode, images_to_tensor
-        n = len(images)
-        img = np.stack([load_image(im, self.config.resolution) for im in images])
-        sp = np.stack([np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in shape_points])
-        sl = np.stack([np.asarray(p, dtype=np.int64).reshape(-1) for p in shape_labels])
-        qps = [np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in query_points]
-        qls = [np.asarray(p, dtype=np.int64).reshape(-1) for p in query_labels]
-        n_parts = int(max(sl.max(), max(int(q.max()) if len(q) else 0 for q in qls))) + 1
-        dev = self.device
+        batch = len(images)
+        image_array = np.stack([load_image(image, self.config.resolution) for image in images])
+        shape_xyz = np.stack([np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in shape_points])
+        shape_ids = np.stack([np.asarray(p, dtype=np.int64).reshape(-1) for p in shape_labels])
+        query_xyz = [np.asarray(p, dtype=np.float32).reshape(-1, 3) for p in query_points]
+        query_ids = [np.asarray(p, dtype=np.int64).reshape(-1) for p in query_labels]
+        n_parts = int(max(shape_ids.max(), max(int(q.max()) if len(q) else 0 for q in query_ids))) + 1
+        device = self.device
         with torch.no_grad():
-            enc, parts = self.model.encode(images_to_tensor(img, dev), torch.from_numpy(sp).to(dev),
-                                           torch.from_numpy(sl).to(dev),
-                                           torch.arange(n, dtype=torch.long, device=dev), n_parts,
-                                           None if cameras is None else
-                                           torch.as_tensor(np.asarray(cameras, np.float32)).to(dev))
-            out = self.model.heads(enc)
+            encoding, part_features = self.model.encode(
+                images_to_tensor(image_array, device), torch.from_numpy(shape_xyz).to(device),
+                torch.from_numpy(shape_ids).to(device), torch.arange(batch, dtype=torch.long, device=device),
+                n_parts, None if cameras is None else torch.as_tensor(np.asarray(cameras, np.float32)).to(device))
+            heads = self.model.heads(encoding)
             # queries padded to the longest (padding repeats the first point; its result is dropped)
-            q_max = max(len(q) for q in qps)
-            probs = [[] for _ in range(n)]
-            for s in range(0, q_max, SEG_CHUNK):
-                qp = np.stack([_pad(q[s:s + SEG_CHUNK], SEG_CHUNK if q_max > SEG_CHUNK else q_max) for q in qps])
-                ql = np.stack([_pad(q[s:s + SEG_CHUNK], qp.shape[1]) for q in qls])
-                seg = self.model.segment(enc, parts, torch.from_numpy(qp).to(dev), torch.from_numpy(ql).to(dev))
-                pr = torch.softmax(seg.float(), dim=2)[..., 1].cpu().numpy()
-                for i in range(n):
-                    probs[i].append(pr[i, :max(0, min(SEG_CHUNK, len(qps[i]) - s))])
-            out["seg"] = torch.zeros(n, 0, 2)
-            d = decode(out, self.config)
-            type_p = torch.softmax(out["type"], 1).cpu().numpy()
+            longest = max(len(q) for q in query_xyz)
+            chunk = SEG_CHUNK if longest > SEG_CHUNK else longest
+            probabilities = [[] for _ in range(batch)]
+            for start in range(0, longest, SEG_CHUNK):
+                chunk_xyz = np.stack([_pad(q[start:start + SEG_CHUNK], chunk) for q in query_xyz])
+                chunk_ids = np.stack([_pad(q[start:start + SEG_CHUNK], chunk) for q in query_ids])
+                logits = self.model.segment(encoding, part_features, torch.from_numpy(chunk_xyz).to(device),
+                                            torch.from_numpy(chunk_ids).to(device))
+                movable = torch.softmax(logits.float(), dim=2)[..., 1].cpu().numpy()
+                for i in range(batch):
+                    probabilities[i].append(movable[i, :max(0, min(SEG_CHUNK, len(query_xyz[i]) - start))])
+            heads["seg"] = torch.zeros(batch, 0, 2)
+            decoded = decode(heads, self.config)
+            type_probability = torch.softmax(heads["type"], 1).cpu().numpy()
             masks = None
-            if enc.masks is not None:
-                r = self.config.resolution
-                masks = torch.sigmoid(F.interpolate(enc.masks.float(), size=(r, r), mode="bilinear",
+            if encoding.masks is not None:
+                size = self.config.resolution
+                masks = torch.sigmoid(F.interpolate(encoding.masks.float(), size=(size, size), mode="bilinear",
                                                     align_corners=False)).cpu().numpy()
         result = []
-        for i in range(n):
-            motion = MotionParams(d["type_names"][i], d["axis"][i], d["origin"][i], d["magnitude"][i]).canonical()
+        for i in range(batch):
+            motion = MotionParams(decoded["type_names"][i], decoded["axis"][i], decoded["origin"][i],
+                                  decoded["magnitude"][i]).canonical()
             result.append(PointPrediction(
-                d["angles"][i], motion, np.concatenate(probs[i]) if probs[i] else np.zeros(0),
-                float(type_p[i, int(d["type"][i])]),
+                decoded["angles"][i], motion, np.concatenate(probabilities[i]) if probabilities[i] else np.zeros(0),
+                float(type_probability[i, int(decoded["type"][i])]),
                 None if masks is None else masks[i, 0].astype(np.float32),
                 None if masks is None else masks[i, 1].astype(np.float32)))
         return result
@@ -288,7 +299,7 @@ class Predictor:
         hypotheses, pose = [], self.pose_of(pp.angles)
         mode = self.refine_mode if refine is None else refine_mode_of(refine)
         if mode != "raw":
-            pts, lab = sample_labeled(nv, f, face_parts_out, REFINE_POINTS, rng)
+            pts, lab = sample_labeled(nv, f, face_parts_out, self.refine_settings.points, rng)
             pp, moving, hypotheses = self.refine_points(image, pp, pts, lab, mean, moving, mode,
                                                         object_mask, part_mask)
             pose = hypotheses[0].pose
@@ -318,13 +329,10 @@ class Predictor:
         hyps = refine_hypotheses(points, labels, part_probabilities, moving, pp.motion, pp.type_probability,
                                  self.pose_of(pp.angles), img, object_mask, part_mask, mode, masks_from,
                                  critic=self.critic if mode == "full" else None, true_pose=true_pose,
-                                 true_parts=true_parts)
+                                 true_parts=true_parts, settings=self.refine_settings)
         best = hyps[0]
         out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability)
         return out, best.moving_parts.copy(), hyps
-
-
-REFINE_POINTS = 4096  # rest-state samples the refinement renders and tests for penetration
 
 
 def refine_mode_of(refine) -> str:

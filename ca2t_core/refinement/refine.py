@@ -10,8 +10,13 @@ either direction, the camera and the magnitude refined by ``render_compare``; ra
 they explain the photo plus a small prior for agreeing with the network). The first hypothesis
 is the answer, the rest are runners-up. Everything is in the normalized frame.
 
+Every tuning value (how many lines and parts are tried, the weights of the prior, the magnitude
+gain, the render budgets, the critic's share) is a field of :class:`RefineSettings`, passed
+through ``refine()`` and the ``Predictor``; the defaults are what the shipped weights were tuned
+with, and a benchmark can sweep them.
+
 Where the photo does not decide, the network's answer stands: each hypothesis keeps the
-network's magnitude unless another raises the render score by :data:`MAGNITUDE_GAIN` (a
+network's magnitude unless another raises the render score by ``RefineSettings.magnitude_gain`` (a
 silhouette barely says how far a door is open; a moving-part mask, the model's own or given, does,
 and then the render decides). About 1,000 renders of 64 px at 2048 points per image (0.3-0.6 s
 on one core).
@@ -29,35 +34,101 @@ from .joint_candidates import BodyGrid, joint_candidates
 from .render_compare import ArticulatedScene, Targets, View, default_magnitudes, magnitude_sweep, refine_view
 from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
 
+__all__ = ["MODES", "ByMasks", "Hypothesis", "RefineSettings", "critic_rank", "hypothesis_label",
+           "hypothesis_score_text", "refine"]
+
 MODES = ("raw", "snap", "full")
-ALTERNATIVE_PARTS = 6         # single parts tried besides the network's moving set
-# Candidate lines per part set (both directions each), cheapest first. With the true camera and
-# true masks (60 held-out images, generator seed 424242) 12 lines gave success 73%, 30 lines 85%
-# (with the prior at 0.005): the true line was often past the twelfth.
-JOINTS_PER_PART = 30
-# Lines this far (degrees, between the lines) from the network's axis are hypotheses of
-# render-and-compare: 90 admits every line of the part, since the network's axis is often the
-# wrong one of a part's allowed joints (a bottom hinge for a side hinge). Snapping alone (mode
-# "snap") keeps the snap tolerance.
-SEARCH_TOLERANCE_DEG = 90.0
-FINALISTS = 5                 # hypotheses that get the full camera + magnitude search ...
-FINALIST_MARGIN = 0.3         # ... of those screened at most this far below the best
-HYPOTHESES_KEPT = 10          # the answer and its runners-up returned (the add-on stores them) ...
-HYPOTHESES_PER_PART_SET = 3   # ... at most this many of one set of moving parts
-# Render score units per unit of network disagreement (snap cost, part), by what the masks are:
-# the model's own or the photo's estimate (0.03), or given from outside, where the render
-# decides (0.005; on the oracle rung above 0.0 gave 77%, 0.005 85%, 0.01 83%, 0.03 77%).
-PRIOR_WEIGHT = {"silhouette": 0.03, "model": 0.03, "given": 0.005}
-POLISH_EVALS = 60             # extra renders for the finalist the screening ranked first
-FINAL_EVALS = 40              # renders of each finalist's camera + magnitude search
-MAGNITUDE_EVALS = 10          # then of its magnitude alone at that camera
-# A magnitude other than the network's must raise the render score by this much, else the
-# network's magnitude stays: with the silhouette alone (it barely changes with how far a door is
-# open) and with the model's own part mask (IoU 0.32 with the true one: with no gain refinement
-# raised Mag-R on 200 held-out images from 15.8 to 23.7 deg, with this one and the part IoU at
-# half weight to 16.4); a part mask given from outside (a true one) pins it and decides.
-MAGNITUDE_GAIN = {"silhouette": 0.12, "model": 0.12, "given": 0.0}
-MAX_BODY_SHARE = 0.5          # a part holding more of the points than this is the body, not a candidate
+# The figures quoted below are success@1 of `ca2t evaluate --data DIR --split all` with the
+# shipped network weights (ca2t_core/weights/ca2t_net.pt), on the rendered sets the README's
+# "Choosing the joint" names (held-out objects of generator seed 424242; O-split val images of
+# seed 7), with `--oracle camera --oracle masks` where the masks are "given".
+
+
+@dataclass(frozen=True)
+class ByMasks:
+    """One tuning value per kind of target mask: the photo's silhouette estimate alone, the
+    model's own mask heads, or masks given from outside (a user's, or the truth on an oracle rung)."""
+
+    silhouette: float
+    model: float
+    given: float
+
+    def of(self, masks: str) -> float:
+        if masks not in ("silhouette", "model", "given"):
+            raise ValueError(f"masks must be 'silhouette', 'model' or 'given', not {masks!r}")
+        return getattr(self, masks)
+
+
+@dataclass(frozen=True)
+class RefineSettings:
+    """Every tuning value of refinement, with the values the shipped weights were tuned with."""
+
+    # Single parts tried besides the network's moving set.
+    alternative_parts: int = 6
+    # A part holding more of the points than this is the body, not a candidate.
+    max_body_share: float = 0.5
+    # Candidate lines per part set (both directions each), cheapest first. Oracle camera and masks,
+    # 60 held-out images: 12 lines gave 73%, 30 lines 85% (prior weight 0.005): the true line was
+    # often past the twelfth.
+    joints_per_part: int = 30
+    # Lines this far (degrees, between the lines) from the network's axis are hypotheses of
+    # render-and-compare: 90 admits every line of the part, since the network's axis is often the
+    # wrong one of a part's allowed joints (a bottom hinge for a side hinge). Snapping alone (mode
+    # "snap") keeps the snap tolerance.
+    search_tolerance_deg: float = 90.0
+    finalists: int = 5              # hypotheses that get the full camera + magnitude search ...
+    finalist_margin: float = 0.3    # ... of those screened at most this far below the best
+    hypotheses_kept: int = 10       # the answer and its runners-up returned (the add-on stores them) ...
+    hypotheses_per_part_set: int = 3  # ... at most this many of one set of moving parts
+    # Render score units per unit of network disagreement (snap cost, part), by what the masks
+    # are: the model's own or the photo's estimate (0.03), or given from outside, where the render
+    # decides (0.005; oracle camera and masks, 60 held-out images: 0.0 gave 77%, 0.005 85%, 0.01
+    # 83%, 0.03 77%).
+    prior_weight: ByMasks = ByMasks(silhouette=0.03, model=0.03, given=0.005)
+    polish_evals: int = 60          # extra renders for the finalist the screening ranked first
+    final_evals: int = 40           # renders of each finalist's camera + magnitude search
+    magnitude_evals: int = 10       # then of its magnitude alone at that camera
+    # A magnitude other than the network's must raise the render score by this much, else the
+    # network's magnitude stays: with the silhouette alone (it barely changes with how far a door
+    # is open) and with the model's own part mask (IoU 0.32 with the true one: with no gain
+    # refinement raised Mag-R of `ca2t evaluate` on 200 held-out images from 15.8 to 23.7 deg,
+    # with this one and the part IoU at half weight to 16.4); a part mask given from outside (a
+    # true one) pins it and decides.
+    magnitude_gain: ByMasks = ByMasks(silhouette=0.12, model=0.12, given=0.0)
+    # Rest-state samples the refinement renders and tests for penetration.
+    points: int = 4096
+    # The critic checks render-and-compare's best this many (about 80 hypotheses an image; the
+    # true one is among the best 40 by mask score in 85-90% of O-split val images, all: 93%).
+    critic_hypotheses: int = 40
+    # Magnitudes the critic tries per hypothesis besides the one render-and-compare found and the
+    # network's: degrees for hinges, normalized units for slides.
+    critic_revolute_deg: tuple = (20.0, 45.0, 80.0, 115.0)
+    critic_prismatic: tuple = (0.06, 0.15, 0.3, 0.5)
+    # The critic's ranking score: critic logit + a weight times the mask score, less a weight
+    # times the disagreement with the network, by what the masks are. Chosen on O-split val
+    # images off the ladder's (the shipped critic, ca2t_core/weights/joint_critic.pt). The
+    # model's masks (60 images, the critic's last checkpoint but one): critic alone 41.7%, mask
+    # score alone 36.7%, (render, prior) = (7, 0.5) 50.0% (top-3 60%); (3, 0.3) 43%, (5, 0.5)
+    # 48%, (10, 1.0) 38%. Masks given from outside (50 images, oracle camera and masks): mask
+    # score alone 76%, (7, 0.5) 68%, (60, 0.1) 80%, (30, 0.1) 78%, (100, 0.1) 78%: a true mask
+    # says more than the critic.
+    critic_render_weight: ByMasks = ByMasks(silhouette=7.0, model=7.0, given=60.0)
+    critic_prior_weight: ByMasks = ByMasks(silhouette=0.5, model=0.5, given=0.1)
+
+    def __post_init__(self):
+        for name in ("alternative_parts", "joints_per_part", "finalists", "hypotheses_kept",
+                     "hypotheses_per_part_set", "points", "critic_hypotheses"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"RefineSettings.{name} must be at least 1, not {getattr(self, name)!r}")
+
+    def critic_magnitudes(self, motion_type: str) -> np.ndarray:
+        """The critic's extra magnitudes for a joint of ``motion_type`` (radians or normalized units)."""
+        if motion_type == REVOLUTE:
+            return np.radians(np.asarray(self.critic_revolute_deg, np.float64))
+        return np.asarray(self.critic_prismatic, np.float64)
+
+
+DEFAULT_SETTINGS = RefineSettings()
 
 
 @dataclass
@@ -84,7 +155,7 @@ class Hypothesis:
                 "critic_score": None if "critic" not in self.extra else float(self.extra["critic"])}
 
 
-def _part_sets(labels, part_probabilities, moving):
+def _part_sets(labels, part_probabilities, moving, settings: RefineSettings = DEFAULT_SETTINGS):
     """[(moving (P,) bool, part prior)]: the network's set first, then the most probable single
     parts that are not the body."""
     prob = np.asarray(part_probabilities, dtype=np.float64)
@@ -92,13 +163,13 @@ def _part_sets(labels, part_probabilities, moving):
     share = np.bincount(np.asarray(labels), minlength=n) / max(len(labels), 1)
     sets = [(np.asarray(moving, bool).copy(), 0.0)]
     for p in np.argsort(-prob):
-        if len(sets) > ALTERNATIVE_PARTS:
+        if len(sets) > settings.alternative_parts:
             break
-        s = np.zeros(n, bool)
-        s[p] = True
-        if share[p] > MAX_BODY_SHARE or any(np.array_equal(s, t) for t, _ in sets):
+        single = np.zeros(n, bool)
+        single[p] = True
+        if share[p] > settings.max_body_share or any(np.array_equal(single, t) for t, _ in sets):
             continue
-        sets.append((s, -math.log(max(prob[p], 1e-3)) + math.log(max(prob[moving].max(), 1e-3))))
+        sets.append((single, -math.log(max(prob[p], 1e-3)) + math.log(max(prob[moving].max(), 1e-3))))
     return sets
 
 
@@ -121,8 +192,8 @@ def _nearest_lines(ranked, n_lines: int, merge: float = 0.05) -> list:
 
 def refine(points, labels, part_probabilities, moving, motion: MotionParams, type_probability: float,
            pose: CameraPose, image=None, object_mask=None, part_mask=None, mode: str = "full",
-           masks_from: str = "given", critic=None, true_pose: CameraPose = None,
-           true_parts=None) -> list:
+           masks_from: str = "given", critic=None, true_pose: CameraPose | None = None,
+           true_parts=None, settings: RefineSettings = DEFAULT_SETTINGS) -> list:
     """Ranked hypotheses for one prediction (see the module docstring).
 
     ``points`` (N, 3) rest-state samples, normalized frame, with candidate part ids ``labels``
@@ -130,11 +201,11 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     ``motion`` its joint (canonical), ``type_probability`` P(its type); ``pose`` its camera;
     ``image`` (H, W, 3) uint8 the network input, ``object_mask`` / ``part_mask`` (H, W) float
     maps where the model predicts them; ``masks_from``: "model" when they are the model's own
-    heads' (then a magnitude needs :data:`MAGNITUDE_GAIN` ["model"]), "given" otherwise.
+    heads' (then a magnitude needs ``settings.magnitude_gain.model``), "given" otherwise.
     ``critic``: a ``model.critic.Critic`` that ranks the hypotheses of mode "full" against the
     photo (None: the mask score ranks them). The oracle rungs of ``ca2t evaluate``:
     ``true_pose`` fixes the camera (no camera search), ``true_parts`` (P,) bool is the only
-    part set tried.
+    part set tried. ``settings``: the tuning values (:class:`RefineSettings`).
     """
     if mode not in MODES:
         raise ValueError(f"refine mode must be one of {MODES}, not {mode!r}")
@@ -144,7 +215,7 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     raw = Hypothesis(moving.copy(), motion.canonical(), pose, 0.0, source="network")
     if mode == "raw":
         return [raw]
-    sets = _part_sets(labels, part_probabilities, moving) if mode == "full" else [(moving, 0.0)]
+    sets = _part_sets(labels, part_probabilities, moving, settings) if mode == "full" else [(moving, 0.0)]
     if true_parts is not None:
         sets = [(np.asarray(true_parts, bool).copy(), 0.0)]
     hyps = []
@@ -161,9 +232,9 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
                 hyps.append(Hypothesis(parts.copy(), snap.motion, pose, -snap.cost, prior=snap.cost,
                                        source=f"snap:{snap.candidate.kind}"))
             continue
-        ranked = ranked_candidates(cands, motion, type_probability, SEARCH_TOLERANCE_DEG, signed=False,
+        ranked = ranked_candidates(cands, motion, type_probability, settings.search_tolerance_deg, signed=False,
                                    origin_weight=1.0 if k == 0 else 0.3)
-        for cost, c in _nearest_lines(ranked, JOINTS_PER_PART):
+        for cost, c in _nearest_lines(ranked, settings.joints_per_part):
             hyps.append(Hypothesis(parts.copy(), snapped_motion(c, motion), pose, 0.0,
                                    prior=cost + part_prior, source=f"snap:{c.kind}"))
         # The network's own joint stays in the running where no candidate of its type is near
@@ -177,16 +248,18 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
         hyps = [raw]
     targets = Targets.from_inputs(image, object_mask, part_mask)
     masks = "silhouette" if targets.part is None else masks_from
-    hyps = _render_and_compare(points, labels, hyps, true_pose or pose, targets, MAGNITUDE_GAIN[masks],
-                               fixed_camera=true_pose is not None, prior_weight=PRIOR_WEIGHT[masks])
+    hyps = _render_and_compare(points, labels, hyps, true_pose or pose, targets, settings.magnitude_gain.of(masks),
+                               fixed_camera=true_pose is not None, prior_weight=settings.prior_weight.of(masks),
+                               settings=settings)
     if critic is not None and image is not None:
-        hyps = critic_rank(critic, image, points, labels, hyps, CRITIC_RENDER_WEIGHT[masks],
-                           CRITIC_PRIOR_WEIGHT[masks])
-    return _kept(hyps)
+        hyps = critic_rank(critic, image, points, labels, hyps, settings.critic_render_weight.of(masks),
+                           settings.critic_prior_weight.of(masks), settings=settings)
+    return _kept(hyps, settings)
 
 
 def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets, gain: float,
-                        fixed_camera: bool = False, prior_weight: float = PRIOR_WEIGHT["model"]) -> list:
+                        fixed_camera: bool = False, prior_weight: float = DEFAULT_SETTINGS.prior_weight.model,
+                        settings: RefineSettings = DEFAULT_SETTINGS) -> list:
     """Every hypothesis screened by a magnitude sweep at the network's camera (framed to the
     target's size), the finalists searched over camera and magnitude from there, the best
     polished; ranked by render score minus the weighted prior. Each search starts from the
@@ -194,87 +267,71 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
     scenes = {}
     distance = pose.distance if fixed_camera else None
 
-    def scene_of(h):
-        if id(h) not in scenes:
-            scenes[id(h)] = ArticulatedScene(points, h.moving_parts[labels], h.motion, targets,
-                                             distance=distance)
-        return scenes[id(h)]
-    for h in hyps:
-        sc = scene_of(h)
+    def scene_of(hyp):
+        if id(hyp) not in scenes:
+            scenes[id(hyp)] = ArticulatedScene(points, hyp.moving_parts[labels], hyp.motion, targets,
+                                               distance=distance)
+        return scenes[id(hyp)]
+    for hyp in hyps:
+        scene = scene_of(hyp)
         start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,
-                     sc.initial_margin(pose, h.motion.magnitude), h.motion.magnitude)
-        h.extra["network_magnitude"] = h.motion.magnitude
-        v, s, _ = magnitude_sweep(sc, start, default_magnitudes(h.motion.type, h.motion.magnitude),
-                                  keep=h.motion.magnitude, gain=gain)
-        h.extra["view"], h.render_score = v, s
-        h.score = s - prior_weight * h.prior
-    hyps.sort(key=lambda h: -h.score)
-    finalists = [h for h in hyps[:FINALISTS] if h.score >= hyps[0].score - FINALIST_MARGIN]
-    for rank, h in enumerate(finalists):
-        evals = FINAL_EVALS + (POLISH_EVALS if rank == 0 else 0)
-        sc = scene_of(h)
-        v, s = refine_view(sc, h.extra["view"], camera=not fixed_camera, max_evals=evals)
+                     scene.initial_margin(pose, hyp.motion.magnitude), hyp.motion.magnitude)
+        hyp.extra["network_magnitude"] = hyp.motion.magnitude
+        view, score, _ = magnitude_sweep(scene, start, default_magnitudes(hyp.motion.type, hyp.motion.magnitude),
+                                         keep=hyp.motion.magnitude, gain=gain)
+        hyp.extra["view"], hyp.render_score = view, score
+        hyp.score = score - prior_weight * hyp.prior
+    hyps.sort(key=lambda hyp: -hyp.score)
+    finalists = [hyp for hyp in hyps[:settings.finalists] if hyp.score >= hyps[0].score - settings.finalist_margin]
+    for rank, hyp in enumerate(finalists):
+        evals = settings.final_evals + (settings.polish_evals if rank == 0 else 0)
+        scene = scene_of(hyp)
+        view, score = refine_view(scene, hyp.extra["view"], camera=not fixed_camera, max_evals=evals)
         # The magnitude again at that camera: a sweep (the search only steps locally), then steps.
-        values = np.append(default_magnitudes(h.motion.type, h.extra["network_magnitude"]), v.magnitude)
-        v, s, _ = magnitude_sweep(sc, v, values)
-        v, s = refine_view(sc, v, camera=False, max_evals=MAGNITUDE_EVALS)
-        net = h.extra["network_magnitude"]
-        if abs(v.magnitude - net) > 1e-9:
+        network_magnitude = hyp.extra["network_magnitude"]
+        values = np.append(default_magnitudes(hyp.motion.type, network_magnitude), view.magnitude)
+        view, score, _ = magnitude_sweep(scene, view, values)
+        view, score = refine_view(scene, view, camera=False, max_evals=settings.magnitude_evals)
+        if abs(view.magnitude - network_magnitude) > 1e-9:
             # The camera found here, at the network's magnitude: the other magnitude stays only
             # when it explains the photo clearly better.
-            at_net = View(v.azimuth, v.elevation, v.inplane, v.fov, v.margin, net)
-            s_net = sc.score(at_net)
-            if s - s_net < gain:
-                v, s = at_net, s_net
-        h.extra["view"], h.render_score = v, s
-        h.score = h.render_score - prior_weight * h.prior
-    hyps.sort(key=lambda h: -h.score)
-    for h in hyps:
-        v = h.extra["view"]
-        h.motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, v.magnitude).canonical()
-        h.pose = scene_of(h).pose(v)
+            at_network = View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, network_magnitude)
+            score_at_network = scene.score(at_network)
+            if score - score_at_network < gain:
+                view, score = at_network, score_at_network
+        hyp.extra["view"], hyp.render_score = view, score
+        hyp.score = hyp.render_score - prior_weight * hyp.prior
+    hyps.sort(key=lambda hyp: -hyp.score)
+    for hyp in hyps:
+        view = hyp.extra["view"]
+        hyp.motion = MotionParams(hyp.motion.type, hyp.motion.axis, hyp.motion.origin, view.magnitude).canonical()
+        hyp.pose = scene_of(hyp).pose(view)
     return hyps
 
 
-def _kept(hyps: list) -> list:
-    """The best :data:`HYPOTHESES_KEPT` of the ranked ``hyps``, at most
-    :data:`HYPOTHESES_PER_PART_SET` of each set of moving parts: the runners-up a user cycles
+def _kept(hyps: list, settings: RefineSettings = DEFAULT_SETTINGS) -> list:
+    """The best ``settings.hypotheses_kept`` of the ranked ``hyps``, at most
+    ``settings.hypotheses_per_part_set`` of each set of moving parts: the runners-up a user cycles
     through offer the other parts too, not ten lines of one door."""
     out, per_set = [], {}
-    for h in hyps:
-        key = h.moving_parts.tobytes()
-        if per_set.get(key, 0) < HYPOTHESES_PER_PART_SET:
+    for hyp in hyps:
+        key = hyp.moving_parts.tobytes()
+        if per_set.get(key, 0) < settings.hypotheses_per_part_set:
             per_set[key] = per_set.get(key, 0) + 1
-            out.append(h)
-        if len(out) == HYPOTHESES_KEPT:
+            out.append(hyp)
+        if len(out) == settings.hypotheses_kept:
             break
     return out
 
 
 # ---- the critic's ranking ------------------------------------------------------------------
-# Magnitudes the critic tries per hypothesis besides the one render-and-compare found and the
-# network's (radians; normalized units).
-CRITIC_MAGNITUDES = {REVOLUTE: np.radians([20.0, 45.0, 80.0, 115.0]),
-                     "prismatic": np.array([0.06, 0.15, 0.3, 0.5])}
-# The critic checks render-and-compare's best this many (about 80 hypotheses an image; the true
-# one is among the best 40 by mask score in 85-90% of O-split val images, all of them: 93%).
-CRITIC_HYPOTHESES = 40
-# The ranking score: critic logit + a weight times the mask score, less a weight times the
-# disagreement with the network, by what the masks are. Chosen on O-split val images off the
-# ladder's (`ca2t evaluate`'s success@1). The model's masks (60 images, the shipped critic's last
-# checkpoint but one): critic alone 41.7%, mask score alone 36.7%, (render, prior) = (7, 0.5)
-# 50.0% (top-3 60%); (3, 0.3) 43%, (5, 0.5) 48%, (10, 1.0) 38%. Masks given from outside (50
-# images, true masks and camera, the shipped critic): mask score alone 76%, (7, 0.5) 68%,
-# (60, 0.1) 80%, (30, 0.1) 78%, (100, 0.1) 78%: a true mask says more than the critic.
-CRITIC_RENDER_WEIGHT = {"silhouette": 7.0, "model": 7.0, "given": 60.0}
-CRITIC_PRIOR_WEIGHT = {"silhouette": 0.5, "model": 0.5, "given": 0.1}
-
-
-def critic_rank(critic, image, points, labels, hyps: list, render_weight: float = CRITIC_RENDER_WEIGHT["model"],
-                prior_weight: float = CRITIC_PRIOR_WEIGHT["model"]) -> list:
+def critic_rank(critic, image, points, labels, hyps: list,
+                render_weight: float = DEFAULT_SETTINGS.critic_render_weight.model,
+                prior_weight: float = DEFAULT_SETTINGS.critic_prior_weight.model,
+                settings: RefineSettings = DEFAULT_SETTINGS) -> list:
     """``hyps`` (render-and-compare's, each with its ``pose``) re-ranked by the joint critic.
 
-    The best :data:`CRITIC_HYPOTHESES` are drawn at the camera of the best render-and-compare
+    The best ``settings.critic_hypotheses`` are drawn at the camera of the best render-and-compare
     hypothesis (the camera belongs to the photo, not to a hypothesis) at a few magnitudes; a
     hypothesis' score is the critic's best logit over them (that magnitude is kept, in
     ``extra["critic"]``) plus the weighted mask score less the weighted prior. The rest follow,
@@ -286,7 +343,7 @@ def critic_rank(critic, image, points, labels, hyps: list, render_weight: float 
     window = object_window(points, camera)
     photo = photo_view(image, critic.config.size, window)
     views, owner, mags = [], [], []
-    checked, rest_of = hyps[:CRITIC_HYPOTHESES], hyps[CRITIC_HYPOTHESES:]
+    checked, rest_of = hyps[:settings.critic_hypotheses], hyps[settings.critic_hypotheses:]
     hyps = checked
     for k, h in enumerate(hyps):
         mov = h.moving_parts[labels]
@@ -294,7 +351,7 @@ def critic_rank(critic, image, points, labels, hyps: list, render_weight: float 
             continue
         rest = rest_buffers(points, mov, camera, critic.config.size, window)
         values = np.unique(np.concatenate([[h.motion.magnitude, h.extra.get("network_magnitude", h.motion.magnitude)],
-                                           CRITIC_MAGNITUDES[h.motion.type]]))
+                                           settings.critic_magnitudes(h.motion.type)]))
         for m in values:
             mm = abs(float(m))
             motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, mm)
