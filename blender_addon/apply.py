@@ -12,6 +12,7 @@ values and the part ends where it was in the world.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 from dataclasses import dataclass
 
@@ -172,6 +173,35 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
                       plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons))
 
 
+@contextlib.contextmanager
+def at_rest(objects):
+    """Within the block, each result body among ``objects`` shows its original mesh and
+    modifiers, as before its transfer, so that :func:`read_source` bakes the whole object at
+    rest while the result (part, keys, fields) stays; everything is put back on leaving. This
+    is how Transfer Again reads its input without reverting the earlier result first: a failed
+    or cancelled run leaves that result as it was."""
+    saved = []
+    try:
+        for body in objects:
+            result = body.ca2t
+            if result.role != "BODY" or result.original_mesh is None:
+                continue
+            saved.append((body, body.data, [(m.name, m.show_viewport, m.show_render) for m in body.modifiers]))
+            body.data = result.original_mesh
+            for name, show_viewport, show_render in json.loads(result.hidden_modifiers or "[]"):
+                mod = body.modifiers.get(name)
+                if mod is not None:
+                    mod.show_viewport, mod.show_render = show_viewport, show_render
+        yield
+    finally:
+        for body, data, modifiers in reversed(saved):
+            body.data = data
+            for name, show_viewport, show_render in modifiers:
+                mod = body.modifiers.get(name)
+                if mod is not None:
+                    mod.show_viewport, mod.show_render = show_viewport, show_render
+
+
 def hide_merged(body, others) -> None:
     """Hide the other selected objects whose faces the result now holds (the body's and the
     part's meshes show them); Revert shows them again as they were."""
@@ -294,13 +324,25 @@ def _parent_keep_world(child, parent, parent_space_world: np.ndarray) -> None:
     child.matrix_parent_inverse = _matrix(np.linalg.inv(parent_space_world))
 
 
-def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, prediction,
-                     image_path: str = "") -> bpy.types.Object:
-    """Split the predicted part off ``body``, pivot it, keyframe it, store the result on ``body``.
+@dataclass
+class SplitPlan:
+    """What applying a prediction will do, decided before the scene changes: the polygons that
+    move (``selected`` (n_polygons,) bool), the joint (``motion``, canonical, world), its
+    ``pivot`` (3,), the candidate part of every polygon and their face counts, and the
+    prediction as stored on the body."""
 
-    ``source`` is ``read_source(body)``; ``prediction`` a ``ca2t_core.model.predictor.Prediction``
-    made on ``source.vertices`` / ``source.triangles`` (world space). Returns the part object.
-    """
+    selected: np.ndarray
+    motion: MotionParams
+    pivot: np.ndarray
+    moving_parts: np.ndarray
+    part_counts: np.ndarray
+    shares: np.ndarray
+    prediction_json: str
+
+
+def plan_split(source: SourceMesh, prediction) -> SplitPlan:
+    """Step 1 of :func:`apply_prediction`, pure: which polygons move and where the pivot is.
+    Refuses a prediction that does not fit the mesh or moves all of it or nothing."""
     tri_parts = np.asarray(prediction.face_parts, dtype=np.int64)
     if len(tri_parts) != len(source.triangles):
         raise InputError("the prediction does not match the mesh (face count changed); run "
@@ -312,28 +354,37 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
         raise InputError("the predicted part covers the whole mesh or nothing of it; check that "
                          "the object is the one in the photo, or split it into loose parts")
     motion = prediction.motion.canonical()
-
     part_vertices = source.vertices[source.triangles[selected[source.tri_polygon]].reshape(-1)]
-    pivot = plan.pivot_point(motion, part_vertices)
     poly_parts = plan.polygon_parts(source.tri_polygon, tri_parts, source.tri_area, source.n_polygons)
-    counts = np.bincount(poly_parts, minlength=len(moving_parts))
-    shares = getattr(prediction, "part_movable_share", prediction.part_probabilities)
-    prediction_json = pack_prediction(prediction_dict(prediction, poly_parts, moving_parts))
+    return SplitPlan(selected=selected, motion=motion, pivot=plan.pivot_point(motion, part_vertices),
+                     moving_parts=moving_parts,
+                     part_counts=np.bincount(poly_parts, minlength=len(moving_parts)),
+                     shares=getattr(prediction, "part_movable_share", prediction.part_probabilities),
+                     prediction_json=pack_prediction(prediction_dict(prediction, poly_parts, moving_parts)))
 
-    original = body.data
+
+def split_meshes(body, source: SourceMesh, split: SplitPlan):
+    """Step 2: the part's and the body's new meshes from the baked ``source.mesh`` (removed
+    here). The part's mesh lives in world units relative to the pivot (no rotation, no scale).
+    Returns (part mesh, body mesh); the scene is not touched yet."""
+    name = body.data.name
     exact = len(body.vertex_groups) > 0  # vertex-group weights only survive the bmesh path
-    part_mesh = _mesh_subset(source.mesh, selected, original.name + ".ca2t_part", exact)
-    body_mesh = _mesh_subset(source.mesh, ~selected, original.name + ".ca2t_body", exact)
+    part_mesh = _mesh_subset(source.mesh, split.selected, name + ".ca2t_part", exact)
+    body_mesh = _mesh_subset(source.mesh, ~split.selected, name + ".ca2t_body", exact)
     bpy.data.meshes.remove(source.mesh)
-
-    # The part's mesh lives in world units relative to the pivot (no rotation, no scale).
     to_part = np.eye(4)
-    to_part[:3, 3] = -pivot
+    to_part[:3, 3] = -split.pivot
     part_mesh.transform(_matrix(to_part @ source.world))
     if np.linalg.det(source.world[:3, :3]) < 0 and hasattr(part_mesh, "flip_normals"):
         part_mesh.flip_normals()  # a mirrored object had its winding flipped by the transform
+    return part_mesh, body_mesh
 
-    # Keep the original mesh (Revert puts it back) and hide the modifiers that are baked now.
+
+def swap_body_mesh(body, body_mesh) -> tuple:
+    """Step 3: ``body`` shows ``body_mesh``; its original mesh is kept (Revert puts it back) and
+    the modifiers baked into the split are hidden. Returns (original mesh, the hidden modifiers
+    as [name, show_viewport, show_render] lists)."""
+    original = body.data
     original.use_fake_user = True
     hidden = []
     for mod in body.modifiers:
@@ -341,50 +392,120 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
             hidden.append([mod.name, mod.show_viewport, mod.show_render])
             mod.show_viewport = mod.show_render = False
     body.data = body_mesh
+    return original, hidden
 
+
+def make_part_objects(body, part_mesh, world: np.ndarray) -> tuple:
+    """Step 4: the part object (its material links copied from the body) and the axis helper,
+    both in the body's collections and parented to it keeping ``world``. Returns (part, arrow)."""
     part = bpy.data.objects.new(body.name + "_part", part_mesh)
     _link_like(part, body)
     for i, slot in enumerate(body.material_slots):
         if slot.link == "OBJECT" and i < len(part.material_slots):
             part.material_slots[i].link = "OBJECT"
             part.material_slots[i].material = slot.material
-    _parent_keep_world(part, body, source.world)
+    _parent_keep_world(part, body, world)
     part.rotation_mode = "AXIS_ANGLE"
-
     arrow = bpy.data.objects.new(body.name + "_axis", None)
     arrow.empty_display_type = "SINGLE_ARROW"
     _link_like(arrow, body)
-    _parent_keep_world(arrow, body, source.world)
+    _parent_keep_world(arrow, body, world)
     arrow.hide_render = True
+    return part, arrow
 
-    r = body.ca2t
+
+def store_result(body, part, arrow, original, hidden: list, split: SplitPlan, prediction,
+                 image_path: str) -> None:
+    """Step 5: the result's fields on ``body`` (the joint, camera, normalization, candidate
+    parts, the packed prediction) and the roles of the part and the helper."""
+    result = body.ca2t
+    motion, pose = split.motion, prediction.pose
     with suspended_updates():
-        r.role = "BODY"
-        r.part, r.arrow = part, arrow
-        r.original_mesh = original
-        r.hidden_modifiers = json.dumps(hidden)
-        r.mesh_pivot = pivot
-        r.motion_type = motion.type
-        r.axis = motion.axis
-        r.pivot = pivot
-        r.magnitude = motion.magnitude
-        pose = prediction.pose
-        r.azimuth, r.elevation, r.inplane = pose.azimuth, pose.elevation, pose.inplane
-        r.fov, r.cam_distance = pose.fov, pose.distance
-        r.norm_center = prediction.normalization.center
-        r.norm_scale = prediction.normalization.scale
-        r.image_path = image_path
-        r.parts.clear()
-        for i, (p, s, m) in enumerate(zip(prediction.part_probabilities, shares, moving_parts)):
-            item = r.parts.add()
-            item.index, item.probability, item.movable_share = i, float(p), float(s)
-            item.moving, item.faces = bool(m), int(counts[i])
-        r.prediction_json = prediction_json
+        result.role = "BODY"
+        result.part, result.arrow = part, arrow
+        result.original_mesh = original
+        result.hidden_modifiers = json.dumps(hidden)
+        result.mesh_pivot = split.pivot
+        result.motion_type = motion.type
+        result.axis = motion.axis
+        result.pivot = split.pivot
+        result.magnitude = motion.magnitude
+        result.azimuth, result.elevation, result.inplane = pose.azimuth, pose.elevation, pose.inplane
+        result.fov, result.cam_distance = pose.fov, pose.distance
+        result.norm_center = prediction.normalization.center
+        result.norm_scale = prediction.normalization.scale
+        result.image_path = image_path
+        result.parts.clear()
+        for i, (probability, share, moving) in enumerate(zip(prediction.part_probabilities, split.shares,
+                                                             split.moving_parts)):
+            item = result.parts.add()
+            item.index, item.probability, item.movable_share = i, float(probability), float(share)
+            item.moving, item.faces = bool(moving), int(split.part_counts[i])
+        result.prediction_json = split.prediction_json
         for obj, role in ((part, "PART"), (arrow, "ARROW")):
             obj.ca2t.role = role
             obj.ca2t.body = body
-    rekey(body, context.scene)
-    records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
+
+
+def _plain_fields(result) -> dict:
+    """The result's non-collection properties (pointers included; arrays copied, as Blender's
+    are views of the live values), to put back on a rollback."""
+    fields = {}
+    for prop in result.bl_rna.properties:
+        if prop.identifier == "rna_type" or prop.type == "COLLECTION" or prop.is_readonly:
+            continue
+        value = getattr(result, prop.identifier)
+        fields[prop.identifier] = tuple(value) if getattr(prop, "is_array", False) else value
+    return fields
+
+
+def _ids(collection) -> set:
+    return {datablock.as_pointer() for datablock in collection}
+
+
+def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, prediction,
+                     image_path: str = "", split: SplitPlan | None = None) -> bpy.types.Object:
+    """Split the predicted part off ``body``, pivot it, keyframe it, store the result on ``body``.
+
+    ``source`` is ``read_source(body)``; ``prediction`` a ``ca2t_core.model.predictor.Prediction``
+    made on ``source.vertices`` / ``source.triangles`` (world space); ``split`` its
+    :func:`plan_split` when the caller made it already. ``body`` holds no result. Returns the
+    part object. The steps: plan the split (pure; refuses before anything changes), split the
+    meshes, swap the body's mesh, make the part and its axis helper, store the result, keyframe,
+    record. All or nothing: when any step fails, even half-way, what the steps did is taken back
+    (every object, mesh and action made since the start removed, the body's mesh, modifiers and
+    fields as they were) and the error goes on to the caller.
+    """
+    split = plan_split(source, prediction) if split is None else split
+    result = body.ca2t
+    fields_before = _plain_fields(result)
+    data_before, fake_user_before = body.data, body.data.use_fake_user
+    modifiers_before = [(m.name, m.show_viewport, m.show_render) for m in body.modifiers]
+    known = {"objects": _ids(bpy.data.objects), "actions": _ids(bpy.data.actions), "meshes": _ids(bpy.data.meshes)}
+    try:
+        part_mesh, body_mesh = split_meshes(body, source, split)
+        original, hidden = swap_body_mesh(body, body_mesh)
+        part, arrow = make_part_objects(body, part_mesh, source.world)
+        store_result(body, part, arrow, original, hidden, split, prediction, image_path)
+        rekey(body, context.scene)
+        records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
+    except BaseException:
+        with suspended_updates():
+            for name in ("parts", "joints", "merged"):
+                getattr(result, name).clear()  # a body without a result has none of these
+            body.data = data_before
+            data_before.use_fake_user = fake_user_before
+            for name, show_viewport, show_render in modifiers_before:
+                mod = body.modifiers.get(name)
+                if mod is not None:
+                    mod.show_viewport, mod.show_render = show_viewport, show_render
+            for name, value in fields_before.items():
+                setattr(result, name, value)
+            for kind in ("objects", "actions", "meshes"):  # what the steps made, users first
+                collection = getattr(bpy.data, kind)
+                for datablock in [d for d in collection if d.as_pointer() not in known[kind]]:
+                    collection.remove(datablock)
+        raise
     return part
 
 

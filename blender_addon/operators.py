@@ -138,10 +138,11 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         if len(active.data.polygons) == 0 and active.ca2t.role != "BODY":
             raise InputError(f"'{active.name}' has no faces; transfer needs a surface mesh")
         predictor = get_predictor(context) if load else predictor_key(context)
-        for obj in [active, *others]:
-            apply.revert(obj)  # running again replaces the earlier result
-        # Other selected meshes are candidate parts: copies are joined, the objects stay as they are.
-        source = apply.read_source(active, context.evaluated_depsgraph_get(), others, context)
+        # An earlier result stays until the new one is ready: the rest state is baked with the
+        # original meshes shown for the moment. Other selected meshes are candidate parts:
+        # copies are joined, the objects stay as they are.
+        with apply.at_rest([active, *others]):
+            source = apply.read_source(active, context.evaluated_depsgraph_get(), others, context)
         self._others = others
         return active, source, image, path, predictor
 
@@ -151,8 +152,11 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
                                  face_parts=source.candidates, seed=seed, refine=bool(refine))
 
     def _finish(self, context, body, source, prediction, path):
-        part = apply.apply_prediction(context, body, source, prediction, path)
         others = [o for o in getattr(self, "_others", ()) if o.name in bpy.data.objects]
+        split = apply.plan_split(source, prediction)  # refuses a bad prediction before any change
+        for obj in [body, *others]:
+            apply.revert(obj)  # the new result replaces the earlier one only now
+        part = apply.apply_prediction(context, body, source, prediction, path, split=split)
         apply.hide_merged(body, others)
         for obj in context.selected_objects:
             obj.select_set(False)
@@ -259,7 +263,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             return self._fail(self._result["error"], source)
         try:
             self._finish(context, body, source, self._result["prediction"], path)
-        except (CA2TError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - every failure is reported, never a traceback
             return self._fail(exc, source)
         return {"FINISHED"}
 

@@ -122,3 +122,100 @@ def test_a_bug_is_reported_as_a_bug_with_its_traceback(scene, capsys):
     err = capsys.readouterr().err
     assert "Traceback" in err and "KeyError: 'no such key'" in err
     assert _snapshot() == before
+
+
+def _full_snapshot():
+    """:func:`_snapshot` plus what a result adds: actions and their keys, each object's role
+    and result fields (part, joint, candidate parts, joint records) and the datablock counts."""
+    objects, meshes = _snapshot()
+    from blender_addon.apply import action_fcurves
+    actions = {a.name: a.users for a in bpy.data.actions}
+    keys = {o.name: sorted((fc.data_path, fc.array_index, [tuple(round(c, 6) for c in k.co)
+                                                          for k in fc.keyframe_points])
+                           for fc in action_fcurves(o)) for o in bpy.data.objects}
+    roles = {}
+    for o in bpy.data.objects:
+        r = o.ca2t
+        roles[o.name] = (r.role, r.part.name if r.part else None, r.arrow.name if r.arrow else None,
+                         r.original_mesh.name if r.original_mesh else None, r.motion_type,
+                         tuple(round(x, 6) for x in r.axis), tuple(round(x, 6) for x in r.pivot),
+                         round(r.magnitude, 6), len(r.parts), len(r.joints), len(r.merged),
+                         r.prediction_json, o.animation_data.action.name if o.animation_data and
+                         o.animation_data.action else None)
+    counts = (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.actions))
+    return objects, meshes, actions, keys, roles, counts
+
+
+class _RaisingPredictor:
+    """A predictor whose run fails the way a bug in it would (not a user error)."""
+
+    def predict(self, *args, **kw):
+        raise RuntimeError("a fault inside the predictor, on purpose")
+
+
+class _MismatchedPredictor:
+    """A prediction for another mesh (one face fewer): refused by the split before the scene
+    changes."""
+
+    def __init__(self, real):
+        self.real = real
+
+    def predict(self, *args, **kw):
+        prediction = self.real.predict(*args, **kw)
+        prediction.face_parts = prediction.face_parts[:-1]
+        return prediction
+
+
+@pytest.mark.parametrize("failure", ["user error", "bug", "refused split"])
+def test_a_failed_transfer_again_keeps_the_earlier_result(scene, failure):
+    from blender_addon import operators
+    cab = S.mesh_object(bpy, S.cabinet().mesh(), "cabinet")
+    bpy.context.view_layer.objects.active = cab
+    cab.select_set(True)
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    part = cab.ca2t.part
+    assert part is not None and part.animation_data.action is not None
+    before = _full_snapshot()
+    real = operators.get_predictor(bpy.context)
+    failing = {"user error": _FailingPredictor(), "bug": _RaisingPredictor(),
+               "refused split": _MismatchedPredictor(real)}[failure]
+    operators.set_predictor(bpy.context, failing)
+    with pytest.raises(RuntimeError):
+        bpy.ops.object.ca2t_transfer()
+    assert _full_snapshot() == before
+    assert cab.ca2t.part == part and cab.data.name.endswith(".ca2t_body")  # the result is still there
+    # and it still works: Transfer Again with a working predictor replaces it cleanly
+    operators.set_predictor(bpy.context, real)
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    assert len([o for o in bpy.data.objects if o.ca2t.role == "PART"]) == 1
+
+
+STEPS = ["split_meshes", "swap_body_mesh", "make_part_objects", "store_result", "rekey", "add_record"]
+
+
+@pytest.mark.parametrize("step", STEPS)
+def test_a_failure_at_any_step_of_applying_takes_back_the_steps_done(scene, step, monkeypatch):
+    """The failure is injected after the step has changed the scene: everything it and the
+    steps before it did is taken back, and the transfer reports a bug."""
+    from blender_addon import apply, records
+    cab = S.mesh_object(bpy, S.cabinet().mesh(), "cabinet")
+    cab.modifiers.new("bevel", "BEVEL").width = 0.004
+    bpy.context.view_layer.objects.active = cab
+    cab.select_set(True)
+    bpy.context.view_layer.update()
+    before = _full_snapshot()
+    owner = records if step == "add_record" else apply
+    real = getattr(owner, step)
+    ran = []
+
+    def then_fail(*args, **kw):
+        real(*args, **kw)
+        ran.append(step)
+        raise RuntimeError(f"injected after {step}")
+    monkeypatch.setattr(owner, step, then_fail)
+    with pytest.raises(RuntimeError, match="a bug in CA2T"):
+        bpy.ops.object.ca2t_transfer()
+    assert ran == [step]
+    assert _full_snapshot() == before
+    monkeypatch.undo()
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}  # nothing left behind that blocks a new run
