@@ -5,8 +5,9 @@
 
 Generates the objects (the procedural generator, as ``ca2t generate`` does), then times
 ``ca2t render`` end to end for each ``--jobs`` value into a fresh folder: Blender start-up, scene
-building, every image, its JSON, the per-object point files and ``splits.json``. Prints one
-``images/s: X`` line per run, the last for the most processes.
+building, every image, its JSON, the per-object point files and ``splits.json``. Each set is
+rendered twice, without and with the label masks (``--no-masks-ratio``: with masks only), and the
+ratio of the two rates printed. Prints one ``images/s: X`` line per run.
 """
 from __future__ import annotations
 
@@ -24,6 +25,9 @@ if str(ROOT) not in sys.path:
 from ca2t_core.data.procedural.generator import generate  # noqa: E402
 from ca2t_core.formats.partnet import write_object  # noqa: E402
 
+# Label masks may cost at most a quarter of the rate without them (same objects, same run).
+MASKS_RATIO_GOAL = 0.75
+
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -34,6 +38,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--blender", help="a Blender binary (default: as `ca2t render` finds one)")
     p.add_argument("--use-bpy-module", action="store_true")
+    p.add_argument("--masks-ratio", action=argparse.BooleanOptionalAction, default=True,
+                   help="render every set twice, with and without label masks, and print the ratio")
     p.add_argument("--extra", nargs=argparse.REMAINDER, default=[], help="more `ca2t render` options")
     args = p.parse_args(argv)
 
@@ -47,25 +53,34 @@ def main(argv=None) -> int:
         print(f"{args.objects} procedural objects, {n_faces / args.objects:.0f} triangles each on average; "
               f"{args.per_object} images each at {args.resolution} px")
         for jobs in args.jobs:
-            out = Path(tmp) / f"data_{jobs}"
-            cmd = [sys.executable, "-m", "ca2t_core", "render", "--objects", str(objects), "--out", str(out),
-                   "--per-object", str(args.per_object), "--seed", str(args.seed),
-                   "--resolution", str(args.resolution), "--jobs", str(jobs), "--quiet",
-                   "--objects-per-process", str(max(1, -(-args.objects // jobs)))]
-            if args.blender:
-                cmd += ["--blender", args.blender]
-            if args.use_bpy_module:
-                cmd += ["--use-bpy-module"]
-            start = time.time()
-            proc = subprocess.run(cmd + args.extra, cwd=ROOT, capture_output=True, text=True)
-            seconds = time.time() - start
-            if proc.returncode != 0:
-                print(proc.stdout + proc.stderr, file=sys.stderr)
-                return proc.returncode
-            images = len(list((out / "samples").glob("*.json")))
-            print(f"jobs {jobs}: {images} images in {seconds:.1f} s")
-            print(f"images/s: {images / seconds:.1f}")
-            print(f"images/s / goal (30): {images / seconds / 30.0:.2f}")
+            rates = {}
+            for masks in ((False, True) if args.masks_ratio else (True,)):
+                out = Path(tmp) / f"data_{jobs}_{'masks' if masks else 'nomasks'}"
+                cmd = [sys.executable, "-m", "ca2t_core", "render", "--objects", str(objects), "--out", str(out),
+                       "--per-object", str(args.per_object), "--seed", str(args.seed),
+                       "--resolution", str(args.resolution), "--jobs", str(jobs), "--quiet",
+                       "--objects-per-process", str(max(1, -(-args.objects // jobs)))]
+                if not masks:
+                    cmd += ["--no-masks"]
+                if args.blender:
+                    cmd += ["--blender", args.blender]
+                if args.use_bpy_module:
+                    cmd += ["--use-bpy-module"]
+                start = time.time()
+                proc = subprocess.run(cmd + args.extra, cwd=ROOT, capture_output=True, text=True)
+                seconds = time.time() - start
+                if proc.returncode != 0:
+                    print(proc.stdout + proc.stderr, file=sys.stderr)
+                    return proc.returncode
+                images = len(list((out / "samples").glob("*.json")))
+                rates[masks] = images / seconds
+                print(f"jobs {jobs}, {'with' if masks else 'without'} masks: {images} images in {seconds:.1f} s")
+                print(f"images/s: {images / seconds:.1f}")
+            print(f"images/s / goal (30): {rates[True] / 30.0:.2f}")
+            if args.masks_ratio:
+                ratio = rates[True] / rates[False]
+                print(f"with masks / without: {ratio:.2f} (goal >= {MASKS_RATIO_GOAL}: "
+                      f"{ratio / MASKS_RATIO_GOAL:.2f} of it)")
     return 0
 
 

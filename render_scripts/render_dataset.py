@@ -109,9 +109,9 @@ def finish_sample(samples_dir: str, prepared, plan, rgba, render_info: dict, mas
     Runs on a writer thread while Blender renders the next image: numpy and zlib release the GIL.
     """
     rgb = rp.composite(rgba, plan.look, rp.derive_seed(plan.seed, "noise"))
-    # photo-like renders hold shadows in the alpha: the mask is then the z-buffered points alone
+    # photo-like renders hold shadows in the alpha: the mask is then the rasterized triangles alone
     alpha = None if render_info.get("photo") else rgba[..., 3]
-    mask = rp.label_mask(prepared, plan, alpha, 6.0 if alpha is None else 3.0) if masks else None
+    mask = rp.label_mask(prepared, plan, alpha) if masks else None
     writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info), mask)
     return plan.id
 

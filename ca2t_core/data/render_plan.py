@@ -35,6 +35,7 @@ from ..errors import CA2TError, InputError
 from ..geometry.camera import CameraPose, fit_distance, sample_camera_pose
 from ..geometry.frame import Normalization
 from ..geometry.motion import MotionParams
+from ..geometry.raster import rasterize_labels
 from ..geometry.sampling import sample_object, sample_per_part
 from .joint_options import allowed_joints
 
@@ -360,20 +361,24 @@ def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
 # ---- masks ---------------------------------------------------------------------------------------
 
 MASK_BACKGROUND, MASK_STATIC, MASK_MOVING = 0, 1, 2
+# Samples per pixel side of the rasterized masks: a pixel shows the nearest surface of its 2 x 2
+# samples, the meaning of the sampled masks before (nearest surface point in the pixel). On 200
+# held-out images (`benchmarks/masks.py`) 2 x 2 agrees with those at IoU 0.996 (static) / 0.986
+# (moving), the pixel centre alone at 0.991 / 0.968.
+MASK_SUBSAMPLES = 2
 
 
-def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray = None,
-               points_per_pixel: float = 3.0) -> np.ndarray:
+def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | None = None) -> np.ndarray:
     """(R, R) uint8 labels of a sample's image: 0 background, 1 static object, 2 moving part.
 
-    The articulated surface is sampled densely (area-weighted, ``points_per_pixel`` times the
-    image's pixel count), projected with the sample's camera and z-buffered, so a part hidden
-    behind the body is not labelled. ``alpha`` (R, R) uint8, the render's coverage, makes the
-    object's outline exact: labels outside it are dropped and pixels inside it without a point
-    take the label of their neighbours.
+    The articulated triangles are rasterized with the sample's camera and z-buffered
+    (``geometry.raster``, :data:`MASK_SUBSAMPLES` squared samples a pixel, the nearest wins), so
+    a part hidden behind the body is not labelled. ``alpha`` (R, R)
+    uint8, the render's coverage, makes the object's outline the render's: labels outside it
+    are dropped and pixels inside it that no triangle centre covers (slivers thinner than a
+    pixel) take the label of their neighbours.
     """
     res = int(plan.resolution)
-    rng = np.random.default_rng(derive_seed(plan.seed, "mask"))
     moving, matrix = set(plan.moving_links), plan.motion_matrix()
     tris, labels = [], []
     for link, v in zip(prepared.obj.links, prepared.vertices):
@@ -385,23 +390,8 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray = N
             t = t @ matrix[:3, :3].T + matrix[:3, 3]
         tris.append(t)
         labels.append(np.full(len(f), MASK_MOVING if link.name in moving else MASK_STATIC, np.uint8))
-    t, lab = np.concatenate(tris), np.concatenate(labels)
-    area = 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
-    n = int(points_per_pixel * res * res)
-    face = rng.choice(len(t), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s1 = np.sqrt(r1)
-    pts = (t[face, 0] * (1 - s1)[:, None] + t[face, 1] * (s1 * (1 - r2))[:, None]
-           + t[face, 2] * (s1 * r2)[:, None])
-    uv, depth = plan.pose.project(pts, res, res)
-    ok = np.isfinite(uv).all(1) & (uv[:, 0] >= 0) & (uv[:, 0] < res) & (uv[:, 1] >= 0) & (uv[:, 1] < res)
-    px = uv[ok].astype(np.int64)
-    pix = px[:, 1] * res + px[:, 0]
-    order = np.lexsort((depth[ok], pix))  # by pixel, nearest first
-    first = np.unique(pix[order], return_index=True)[1]
-    out = np.zeros(res * res, np.uint8)
-    out[pix[order][first]] = lab[face[ok]][order][first]
-    out = out.reshape(res, res)
+    out, _ = rasterize_labels(np.concatenate(tris), np.concatenate(labels), plan.pose, res,
+                              background=MASK_BACKGROUND, subsamples=MASK_SUBSAMPLES)
     if alpha is not None:
         inside = np.asarray(alpha) > 127
         out[~inside] = MASK_BACKGROUND
