@@ -86,8 +86,10 @@ def main(argv=None) -> int:
     if args.batch:
         return batch_vs_processes(args)
 
-    import addon_utils  # (only importable once bpy is)
     import bpy
+
+    # isort: split
+    import addon_utils  # (only importable once bpy is)
 
     from ca2t_core.model.predictor import DEFAULT_WEIGHTS, Predictor
     tmp = Path(tempfile.mkdtemp(prefix="ca2t_bench_"))

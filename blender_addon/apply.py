@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import bmesh
 import bpy
@@ -85,7 +85,8 @@ class SourceMesh:
     after the split); ``world``: (4, 4) the object's matrix_world; ``vertices``: (V, 3) float64
     world space; ``triangles``: (T, 3) int64; ``tri_polygon``: (T,) int64 polygon of each
     triangle; ``tri_area``: (T,) float64 world area; ``candidates``: (T,) int64 candidate part per
-    triangle when the object was joined from several (else None: loose parts decide).
+    triangle when the object was joined from several (else None: loose parts decide);
+    ``topology``: the baked mesh's ``_topology`` arrays, read once for the split as well.
     """
 
     mesh: bpy.types.Mesh
@@ -96,6 +97,7 @@ class SourceMesh:
     tri_area: np.ndarray
     candidates: np.ndarray | None
     n_polygons: int
+    topology: tuple | None = field(default=None, repr=False)
 
 
 def _bake(obj, depsgraph) -> bpy.types.Mesh:
@@ -157,7 +159,8 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
         raise InputError(f"'{obj.name}' has no faces; transfer needs a surface mesh "
                          "(add faces or pick another object)")
     world = _np(obj.matrix_world)
-    co, corner_vert, _, _, _, loop_total = _topology(mesh)
+    topology = _topology(mesh)
+    co, corner_vert, _, _, _, loop_total = topology
     vertices = plan.transform_points(world, co.astype(np.float64))
     triangles, tri_polygon = _triangles(mesh, corner_vert, loop_total)
     candidates = None
@@ -170,7 +173,7 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
         _, candidates = np.unique(candidates, return_inverse=True)
         mesh.attributes.remove(attr)
     return SourceMesh(mesh, world, vertices, triangles, tri_polygon,
-                      plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons))
+                      plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons), topology)
 
 
 @contextlib.contextmanager
@@ -230,17 +233,19 @@ def load_image_array(path: str) -> np.ndarray:
 # ---- splitting -------------------------------------------------------------------------------
 
 
-def _mesh_subset(mesh: bpy.types.Mesh, keep: np.ndarray, name: str, exact: bool = False) -> bpy.types.Mesh:
+def _mesh_subset(mesh: bpy.types.Mesh, keep: np.ndarray, name: str, exact: bool = False,
+                 topology: tuple | None = None) -> bpy.types.Mesh:
     """A new mesh holding only the polygons of ``mesh`` where ``keep`` (P,) is True, in order.
 
     Materials, UV maps, colours and every other generic attribute come along. The array path
     handles a plain mesh in a fraction of bmesh's time (1M faces: ~0.3 s instead of ~1 s per
     side); custom normals and vertex-group weights are not generic attributes, so ``exact`` (or
-    custom normals) takes bmesh, which keeps all of it.
+    custom normals) takes bmesh, which keeps all of it. ``topology``: ``_topology(mesh)`` when
+    the caller has read it.
     """
     if exact or mesh.has_custom_normals:
         return _mesh_subset_bmesh(mesh, keep, name)
-    return _mesh_subset_arrays(mesh, keep, name)
+    return _mesh_subset_arrays(mesh, keep, name, topology)
 
 
 def _mesh_subset_bmesh(mesh, keep, name):
@@ -268,12 +273,21 @@ _ATTRIBUTE_LAYOUT = {
 }
 
 
-def _mesh_subset_arrays(mesh, keep, name):
-    co, corner_vert, corner_edge, edge_verts, _, loop_total = _topology(mesh)
+def _kept_and_renumbered(indices: np.ndarray, n: int):
+    """(the distinct values of ``indices`` in increasing order, each index's position among
+    them): ``np.unique(indices, return_inverse=True)`` in linear time, as a mask and a count."""
+    used = np.zeros(n, bool)
+    used[indices] = True
+    new = np.cumsum(used) - 1
+    return np.flatnonzero(used), new[indices]
+
+
+def _mesh_subset_arrays(mesh, keep, name, topology=None):
+    co, corner_vert, corner_edge, edge_verts, _, loop_total = topology or _topology(mesh)
     keep = np.asarray(keep, bool)
     loops = np.flatnonzero(np.repeat(keep, loop_total))
-    verts, vert_new = np.unique(corner_vert[loops], return_inverse=True)
-    edges, edge_new = np.unique(corner_edge[loops], return_inverse=True)
+    verts, vert_new = _kept_and_renumbered(corner_vert[loops], len(co))
+    edges, edge_new = _kept_and_renumbered(corner_edge[loops], len(edge_verts))
     vmap = np.full(len(co), -1, np.int64)
     vmap[verts] = np.arange(len(verts))
     polys = np.flatnonzero(keep)
@@ -360,7 +374,7 @@ def plan_split(source: SourceMesh, prediction) -> SplitPlan:
                      moving_parts=moving_parts,
                      part_counts=np.bincount(poly_parts, minlength=len(moving_parts)),
                      shares=getattr(prediction, "part_movable_share", prediction.part_probabilities),
-                     prediction_json=pack_prediction(prediction_dict(prediction, poly_parts, moving_parts)))
+                     prediction_json=packed_prediction(prediction, poly_parts, moving_parts))
 
 
 def split_meshes(body, source: SourceMesh, split: SplitPlan):
@@ -369,8 +383,8 @@ def split_meshes(body, source: SourceMesh, split: SplitPlan):
     Returns (part mesh, body mesh); the scene is not touched yet."""
     name = body.data.name
     exact = len(body.vertex_groups) > 0  # vertex-group weights only survive the bmesh path
-    part_mesh = _mesh_subset(source.mesh, split.selected, name + ".ca2t_part", exact)
-    body_mesh = _mesh_subset(source.mesh, ~split.selected, name + ".ca2t_body", exact)
+    part_mesh = _mesh_subset(source.mesh, split.selected, name + ".ca2t_part", exact, source.topology)
+    body_mesh = _mesh_subset(source.mesh, ~split.selected, name + ".ca2t_body", exact, source.topology)
     bpy.data.meshes.remove(source.mesh)
     to_part = np.eye(4)
     to_part[:3, 3] = -split.pivot
@@ -522,6 +536,23 @@ def pack_prediction(d: dict) -> str:
         ids = np.full(n, -1, np.int32)
         for i, p in enumerate(parts):
             ids[np.asarray(p.pop("faces"), dtype=np.int64)] = i
+        d["face_parts"] = {"encoding": "int32-zlib-base64",
+                           "data": base64.b64encode(zlib.compress(ids.tobytes(), 6)).decode()}
+    return json.dumps(d)
+
+
+def packed_prediction(prediction, poly_parts, split) -> str:
+    """``pack_prediction(prediction_dict(prediction, poly_parts, split))`` without the per-part
+    face lists in between (a million faces: the lists and their JSON copy took a second): the
+    parts' fields and ``split``, then ``poly_parts`` packed. The same text, character for
+    character."""
+    import base64
+    import zlib
+    d = json.loads(json.dumps(prediction.to_dict(faces=False)))  # the JSON types, as pack's copy
+    for i, part in enumerate(d.get("parts", [])):
+        part["split"] = bool(split[i])
+    if d.get("parts"):
+        ids = np.asarray(poly_parts, dtype=np.int32)
         d["face_parts"] = {"encoding": "int32-zlib-base64",
                            "data": base64.b64encode(zlib.compress(ids.tobytes(), 6)).decode()}
     return json.dumps(d)

@@ -111,3 +111,9 @@ def test_one_million_faces_are_grouped_box_by_box():
     assert len(f) >= 1_000_000
     assert parts.max() + 1 == n and np.all(parts.reshape(n, 12) == parts.reshape(n, 12)[:, :1])
     assert len(np.unique(parts.reshape(n, 12)[:, 0])) == n   # no two boxes share a part
+
+
+def test_dense_ids_are_np_unique_inverse_without_the_sort():
+    from ca2t_core.geometry.pseudo_parts import _dense_ids
+    ids = np.random.default_rng(2).choice([3, 7, 8, 20, 41], size=1000)
+    np.testing.assert_array_equal(_dense_ids(ids, 50), np.unique(ids, return_inverse=True)[1])

@@ -4,7 +4,7 @@ import pytest
 
 from ca2t_core.errors import InputError
 from ca2t_core.geometry.articulated import ArticulatedObject, Joint, Link, Mesh
-from ca2t_core.geometry.sampling import sample_labeled, sample_object, sample_per_part, sample_surface
+from ca2t_core.geometry.sampling import face_areas, sample_labeled, sample_object, sample_per_part, sample_surface
 
 
 def two_squares(size_b=2.0):
@@ -120,3 +120,13 @@ def test_sample_object_labels_links_and_applies_motions():
     assert np.all((door_pts[:, 0] <= -1 + 1e-9) & (door_pts[:, 0] >= -1.1 - 1e-9))
     assert np.all(door_pts[:, 1] <= -1 + 1e-9) and door_pts[:, 1].min() < -2.9
     np.testing.assert_allclose(moved[link2 == 0], pts[link == 0])
+
+
+def test_face_areas_are_the_cross_product_formula_bit_for_bit():
+    # the per-component form is faster on a million faces; the sampled points (and so every
+    # prediction) depend on these bits staying those of np.linalg.norm(np.cross(...))
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=(5000, 3)) * rng.uniform(0.01, 100.0)
+    f = rng.integers(0, 5000, (20000, 3))
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    assert np.array_equal(face_areas(v, f), 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1))

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..geometry.articulated import ArticulatedObject, Joint, Link, Mesh
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, rotation_matrix
+from ..geometry.sampling import face_areas
 
 # ---- which faces move ------------------------------------------------------------------------
 
@@ -97,9 +98,9 @@ def polygon_selection(tri_polygon, tri_moving, tri_area, n_polygons: int) -> np.
 
 
 def triangle_areas(vertices, triangles) -> np.ndarray:
-    """(T,) float64 areas of ``triangles`` (T, 3) int over ``vertices`` (V, 3)."""
-    t = np.asarray(vertices, dtype=np.float64)[np.asarray(triangles, dtype=np.int64)]
-    return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    """(T,) float64 areas of ``triangles`` (T, 3) int over ``vertices`` (V, 3)
+    (``geometry.sampling.face_areas``)."""
+    return face_areas(vertices, triangles)
 
 
 # ---- pivot, keyframes, part transform --------------------------------------------------------

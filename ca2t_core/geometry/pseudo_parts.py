@@ -82,13 +82,22 @@ def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     return np.linalg.norm(d, axis=2)
 
 
+def _dense_ids(ids: np.ndarray, n: int) -> np.ndarray:
+    """``ids`` (any shape) of values in 0..n-1 renumbered 0..K-1 in increasing order: what
+    ``np.unique(ids, return_inverse=True)[1]`` gives, in linear time (no sort)."""
+    present = np.zeros(n, bool)
+    present[ids] = True
+    return (np.cumsum(present) - 1)[ids]
+
+
 def pseudo_parts(vertices, faces, min_area_share: float = 0.002,
-                 weld_tolerance: float = 1e-6) -> np.ndarray:
+                 weld_tolerance: float = 1e-6, areas=None) -> np.ndarray:
     """Pseudo-part id per face: (F,) int64 with ids 0..P-1, part 0 the largest by area.
 
     ``vertices`` (V, 3) in any unit, ``faces`` (F, 3) int. ``min_area_share``: components below
     this share of the total area are merged into the nearest larger one (0 keeps all).
     ``weld_tolerance``: vertex welding distance relative to the bounding-box diagonal.
+    ``areas`` (F,): the faces' areas when the caller has them (``sampling.face_areas``).
     Raises InputError for a mesh without faces or with out-of-range indices.
     """
     v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
@@ -107,22 +116,19 @@ def pseudo_parts(vertices, faces, min_area_share: float = 0.002,
     n_nodes = int(weld.max()) + 1
     label = connected_labels(n_nodes, np.concatenate([fw[:, 0], fw[:, 1]]),
                              np.concatenate([fw[:, 1], fw[:, 2]]))
-    _, comp = np.unique(label[fw[:, 0]], return_inverse=True)
-    comp = comp.reshape(-1).astype(np.int64)
+    comp = _dense_ids(label[fw[:, 0]], n_nodes).astype(np.int64)
     n_comp = int(comp.max()) + 1
     if n_comp == 1:
         return np.zeros(len(f), np.int64)
 
-    areas = face_areas(v, f)
+    areas = face_areas(v, f) if areas is None else np.asarray(areas, dtype=np.float64).reshape(-1)
     comp_area = np.bincount(comp, weights=areas, minlength=n_comp)
     total = comp_area.sum()
     small = comp_area < min_area_share * total
     if small.all():
         small[np.argmax(comp_area)] = False  # something has to stay
     if small.any():
-        comp = _merge_small(v, f, areas, comp, n_comp, small)
-        _, comp = np.unique(comp, return_inverse=True)
-        comp = comp.reshape(-1).astype(np.int64)
+        comp = _dense_ids(_merge_small(v, f, areas, comp, n_comp, small), n_comp).astype(np.int64)
         n_comp = int(comp.max()) + 1
         comp_area = np.bincount(comp, weights=areas, minlength=n_comp)
 

@@ -12,13 +12,33 @@ from ..errors import InputError
 
 
 def face_areas(vertices, faces) -> np.ndarray:
-    """(F,) float64 triangle areas."""
+    """(F,) float64 triangle areas. The cross product is written out per component: the same
+    products and sums as ``np.linalg.norm(np.cross(...), axis=1)`` (bit for bit), several times
+    faster on a million faces."""
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     if len(f) == 0:
         return np.zeros(0)
-    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    return 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    # One coordinate at a time (contiguous columns gather twice as fast as rows of three).
+    vx, vy, vz = (np.ascontiguousarray(v[:, k]) for k in range(3))
+    f0, f1, f2 = (np.ascontiguousarray(f[:, k]) for k in range(3))
+    ax, ay, az = vx[f0], vy[f0], vz[f0]
+    abx, aby, abz = vx[f1] - ax, vy[f1] - ay, vz[f1] - az
+    acx, acy, acz = vx[f2] - ax, vy[f2] - ay, vz[f2] - az
+    x = aby * acz - abz * acy
+    y = abz * acx - abx * acz
+    z = abx * acy - aby * acx
+    return 0.5 * np.sqrt(x * x + y * y + z * z)
+
+
+def _areas_of(v: np.ndarray, f: np.ndarray, areas) -> np.ndarray:
+    """``areas`` (F,) when the caller computed them (``face_areas``), else computed here."""
+    if areas is None:
+        return face_areas(v, f)
+    areas = np.asarray(areas, dtype=np.float64).reshape(-1)
+    if len(areas) != len(f):
+        raise InputError(f"{len(areas)} face areas for {len(f)} faces")
+    return areas
 
 
 def _points_in_faces(v: np.ndarray, f: np.ndarray, face_index: np.ndarray, rng) -> np.ndarray:
@@ -39,10 +59,11 @@ def _check_mesh(vertices, faces):
     return v, f
 
 
-def sample_surface(vertices, faces, count: int, rng: np.random.Generator):
+def sample_surface(vertices, faces, count: int, rng: np.random.Generator, areas=None):
     """``count`` points uniform over the surface.
 
-    ``vertices`` (V, 3), ``faces`` (F, 3) int. Returns ``points`` (count, 3) float64 and
+    ``vertices`` (V, 3), ``faces`` (F, 3) int; ``areas`` (F,) their :func:`face_areas` when
+    known (a million-face mesh is sampled several times). Returns ``points`` (count, 3) float64 and
     ``face_index`` (count,) int64. A mesh whose faces all have zero area (degenerate) is sampled
     at its face corners instead, with faces drawn uniformly. Raises InputError for a mesh
     without faces.
@@ -51,7 +72,7 @@ def sample_surface(vertices, faces, count: int, rng: np.random.Generator):
     count = int(count)
     if count <= 0:
         return np.zeros((0, 3)), np.zeros(0, np.int64)
-    areas = face_areas(v, f)
+    areas = _areas_of(v, f, areas)
     total = areas.sum()
     if not total > 0:
         face_index = rng.integers(0, len(f), count).astype(np.int64)
@@ -63,7 +84,7 @@ def sample_surface(vertices, faces, count: int, rng: np.random.Generator):
     return _points_in_faces(v, f, face_index, rng), face_index
 
 
-def sample_labeled(vertices, faces, face_labels, count: int, rng: np.random.Generator):
+def sample_labeled(vertices, faces, face_labels, count: int, rng: np.random.Generator, areas=None):
     """``count`` surface points with the label of the face each lies on.
 
     ``face_labels`` (F,) any integer dtype. Returns ``points`` (count, 3) float64 and ``labels``
@@ -72,11 +93,12 @@ def sample_labeled(vertices, faces, face_labels, count: int, rng: np.random.Gene
     labels = np.asarray(face_labels)
     if len(labels) != len(np.asarray(faces).reshape(-1, 3)):
         raise InputError(f"{len(labels)} face labels for {len(np.asarray(faces).reshape(-1, 3))} faces")
-    points, face_index = sample_surface(vertices, faces, count, rng)
+    points, face_index = sample_surface(vertices, faces, count, rng, areas)
     return points, labels[face_index]
 
 
-def sample_per_part(vertices, faces, face_parts, per_part: int = 100, rng: np.random.Generator = None):
+def sample_per_part(vertices, faces, face_parts, per_part: int = 100, rng: np.random.Generator = None,
+                    areas=None):
     """``per_part`` points on each part: (P, per_part, 3) float64, row p for part id p.
 
     ``face_parts`` (F,) int part ids 0..P-1 (e.g. from ``pseudo_parts``). A part whose faces have
@@ -93,7 +115,7 @@ def sample_per_part(vertices, faces, face_parts, per_part: int = 100, rng: np.ra
         raise InputError("part ids must be non-negative (0..P-1)")
     n_parts = int(parts.max()) + 1
     per_part = int(per_part)
-    areas = face_areas(v, f)
+    areas = _areas_of(v, f, areas)
     out = np.empty((n_parts, per_part, 3))
     # One global draw: for each part, faces ordered by part, area-cumulated within the part.
     order = np.argsort(parts, kind="stable")

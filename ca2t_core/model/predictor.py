@@ -56,15 +56,17 @@ class Prediction:
         """(F,) bool: faces of the moving parts."""
         return self.moving_parts[self.face_parts]
 
-    def to_dict(self) -> dict:
+    def to_dict(self, faces: bool = True) -> dict:
         """The transfer JSON (``CONVENTIONS.md``): ``motion``, ``motion_normalized``, ``pose``,
-        ``parts`` [{``faces``, ``probability``, ``moving``}], plus ``normalization``."""
+        ``parts`` [{``faces``, ``probability``, ``moving``}], plus ``normalization``.
+        ``faces=False`` leaves out each part's face list (the add-on stores them packed)."""
         parts = []
         for p in range(len(self.moving_parts)):
-            parts.append({"faces": np.flatnonzero(self.face_parts == p).tolist(),
-                          "probability": float(self.part_probabilities[p]),
-                          "movable_share": float(self.part_movable_share[p]),
-                          "moving": bool(self.moving_parts[p])})
+            part = {"faces": np.flatnonzero(self.face_parts == p).tolist()} if faces else {}
+            part.update({"probability": float(self.part_probabilities[p]),
+                         "movable_share": float(self.part_movable_share[p]),
+                         "moving": bool(self.moving_parts[p])})
+            parts.append(part)
         out = {"motion": self.motion.to_dict(), "motion_normalized": self.motion_normalized.to_dict(),
                "pose": self.pose.to_dict(), "parts": parts, "normalization": self.normalization.to_dict()}
         if self.hypotheses:
@@ -262,8 +264,8 @@ class Predictor:
         :meth:`refine_points`); ``object_mask``/``part_mask``: optional (H, W) [0, 1] target maps.
         """
         from ..geometry.pseudo_parts import pseudo_parts
-        from ..geometry.sampling import sample_labeled, sample_per_part
-        v, f = _check_mesh(vertices, faces)
+        from ..geometry.sampling import face_areas, sample_labeled, sample_per_part
+        v, f, used = _check_mesh(vertices, faces)
         if face_parts is None:
             parts = pseudo_parts(v, f)
         else:
@@ -272,10 +274,11 @@ class Predictor:
                 raise InputError(f"face_parts must be (F,) integers, one per face ({len(f)} faces), "
                                  f"got {fp.dtype} of length {len(fp)}")
             parts = np.unique(fp, return_inverse=True)[1].reshape(-1).astype(np.int64)
-        norm = Normalization.from_points(v[np.unique(f)])
+        norm = Normalization.from_points(v[used])
         nv = norm.apply(v)
         rng = np.random.default_rng(seed)
-        shape, shape_labels = sample_labeled(nv, f, parts, self.config.shape_points, rng)
+        areas = face_areas(nv, f)  # once: the three samplings below all weigh the faces by area
+        shape, shape_labels = sample_labeled(nv, f, parts, self.config.shape_points, rng, areas)
         n_parts = int(parts.max()) + 1
         if n_parts == 1:
             # One candidate: classify each face by its centroid and split the mesh there.
@@ -290,7 +293,7 @@ class Predictor:
             point_probs = pp.point_probabilities
         else:
             k = self.points_per_part
-            query = sample_per_part(nv, f, parts, k, rng)                   # (P, K, 3)
+            query = sample_per_part(nv, f, parts, k, rng, areas)            # (P, K, 3)
             labels = np.repeat(np.arange(n_parts), k)
             pp = self.predict_points(image, shape, shape_labels, query.reshape(-1, 3), labels)
             point_probs = pp.point_probabilities.reshape(n_parts, k)
@@ -299,7 +302,7 @@ class Predictor:
         hypotheses, pose = [], self.pose_of(pp.angles)
         mode = self.refine_mode if refine is None else refine_mode_of(refine)
         if mode != "raw":
-            pts, lab = sample_labeled(nv, f, face_parts_out, self.refine_settings.points, rng)
+            pts, lab = sample_labeled(nv, f, face_parts_out, self.refine_settings.points, rng, areas)
             pp, moving, hypotheses = self.refine_points(image, pp, pts, lab, mean, moving, mode,
                                                         object_mask, part_mask)
             pose = hypotheses[0].pose
@@ -364,7 +367,9 @@ def _check_mesh(vertices, faces):
     f = f.astype(np.int64)
     if f.min() < 0 or f.max() >= len(v):
         raise InputError(f"faces index vertices up to {f.max()} but there are only {len(v)} vertices")
-    ext = np.ptp(v[np.unique(f)], axis=0).max()
+    used = np.zeros(len(v), bool)  # the vertices the faces use, in index order (np.unique without the sort)
+    used[f.reshape(-1)] = True
+    ext = np.ptp(v[used], axis=0).max()
     if not ext > 0:
         raise InputError("the mesh has zero size (all vertices at one point)")
-    return v, f
+    return v, f, used
