@@ -17,6 +17,8 @@ from pathlib import Path
 
 from .errors import CA2TError, InputError
 
+__all__ = ["CHECKOUT", "COMMANDS", "NUMBER_RULES", "build_parser", "check_numbers", "main"]
+
 COMMANDS = {
     "generate": ("ca2t_core.data.procedural.command", "write procedural articulated objects"),
     "render": ("ca2t_core.data.render_driver", "render a training/evaluation set with Blender"),

@@ -11,6 +11,8 @@ import dataclasses
 import json
 from dataclasses import dataclass, field
 
+__all__ = ["Config", "PRESETS", "preset"]
+
 
 @dataclass
 class Config:

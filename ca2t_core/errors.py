@@ -1,6 +1,8 @@
 """Project errors: what a user can cause, with a message that says what to do."""
 from __future__ import annotations
 
+__all__ = ["CA2TError", "InputError", "ObjectFolderError", "WeightsError"]
+
 
 class CA2TError(Exception):
     """Base class of every error a user can cause (bad input, missing weights, ...)."""

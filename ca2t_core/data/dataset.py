@@ -23,6 +23,11 @@ from ..errors import InputError
 from ..geometry.motion import MOTION_TYPES, MotionParams
 from ..geometry.pose_bins import encode_poses
 
+__all__ = ["ImageCache", "MaskCache", "ObjectPoints", "RenderedDataset", "SPLITS", "ViewGroups",
+           "camera_matrix_np", "choose", "collate_groups", "label_mask_path", "list_sample_ids",
+           "load_image", "load_split", "motion_type_index", "present_samples", "read_label_mask",
+           "split_samples", "training_camera"]
+
 SPLITS = ("i_split", "o_split")
 
 

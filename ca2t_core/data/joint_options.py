@@ -22,6 +22,9 @@ import numpy as np
 
 from ..geometry.articulated import Joint
 
+__all__ = ["ALIGNED_DEG", "HINGE_LIMITS_DEG", "MOTION_DEG", "PANEL_RATIO", "SMALL_RATIO", "allowed_joints",
+           "outer_plane", "outward_direction", "randomize_joints"]
+
 # A part's given axis must be this close (degrees) to an axis of the frame for the box-based
 # alternatives to apply; other parts keep their own joint only.
 ALIGNED_DEG = 10.0

@@ -26,6 +26,9 @@ from pathlib import Path
 from ..errors import CA2TError, InputError
 from . import render_plan as rp
 
+__all__ = ["PROTOCOL", "ROOT", "SCRIPT", "add_arguments", "blender_command", "blender_environment",
+           "check_dataset", "render", "resolve_paths", "run", "script_arguments"]
+
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: ca2t_core/data/ -> root
 SCRIPT = ROOT / "render_scripts" / "render_dataset.py"
 PROTOCOL = "@ca2t"

@@ -39,6 +39,16 @@ from ..geometry.raster import rasterize_labels
 from ..geometry.sampling import sample_object, sample_per_part
 from .joint_options import allowed_joints
 
+__all__ = ["AA_CHOICES", "BACKGROUND_KINDS", "ENGINES", "FIT_MARGIN", "JSON_DECIMALS", "MASK_BACKGROUND",
+           "MASK_MOVING", "MASK_STATIC", "MASK_SUBSAMPLES", "MAX_LIGHTS", "NoMovablePartError",
+           "ORIGINAL_MATERIAL_SHARE", "PART_POINTS", "PreparedObject", "SEG_POINTS", "SHAPE_POINTS",
+           "SamplePlan", "VAL_SHARE", "add_render_arguments", "atomic_write", "background_image",
+           "composite", "derive_seed", "dumps_json", "finished_samples", "ground_truth_json", "joint_pairs",
+           "label_mask", "list_object_folders", "make_splits", "npz_bytes", "object_files_done",
+           "object_of_sample", "object_points", "object_record", "parse_shard", "plan_look", "plan_sample",
+           "sample_id", "sample_joint_value", "sample_seed", "shard_objects", "write_object_files",
+           "write_splits"]
+
 # Share of the images that keep the object's own (.mtl) materials untouched.
 ORIGINAL_MATERIAL_SHARE = 0.15
 # Share of the objects (O-split) and images (I-split) held out for validation.

@@ -28,6 +28,12 @@ from ..geometry.articulated import ArticulatedObject, Joint, Link, Mesh
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, rotation_matrix
 from ..geometry.sampling import face_areas
 
+__all__ = ["KeyframeSettings", "articulated_joints", "articulated_result", "axis_arrow_matrix",
+           "camera_matrix_world", "joint_limits", "keyframes", "motion_in_frame", "moving_triangles",
+           "part_transform", "pivot_point", "polygon_parts", "polygon_selection", "predicted_limits",
+           "select_moving_parts", "similarity_scale", "transform_matrix", "transform_points",
+           "triangle_areas", "value_at_frame"]
+
 # ---- which faces move ------------------------------------------------------------------------
 
 

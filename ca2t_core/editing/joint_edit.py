@@ -28,6 +28,9 @@ from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams
 from ..refinement.joint_candidates import DEFAULT_MAGNITUDE, JointCandidate, joint_candidates
 from ..refinement.snap import candidate_cost, line_distance
 
+__all__ = ["BOX_KINDS", "SAME_LINE_DEG", "SAME_LINE_DISTANCE", "edge_joints", "move_pivot", "next_edge",
+           "on_line", "snap_axis", "snapped", "switch_type"]
+
 SAME_LINE_DEG = 1.0      # a joint this close in angle to a line (and on it) lies on that line
 SAME_LINE_DISTANCE = 2e-3  # normalized units
 

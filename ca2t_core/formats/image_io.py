@@ -25,6 +25,8 @@ import numpy as np
 
 from ..errors import InputError
 
+__all__ = ["BACKGROUND", "MIN_SIDE", "check_size", "composite", "load_photo", "read_image", "to_square"]
+
 MIN_SIDE = 32
 BACKGROUND = (128, 128, 128)  # neutral grey: transparent pixels and padding
 

@@ -24,6 +24,8 @@ from ..geometry import inertial as inertia
 from ..geometry.articulated import ArticulatedObject, Mesh
 from .urdf_export import _num, _translation, _vec, _xml, link_frames
 
+__all__ = ["DAMPING", "MESH_DIR", "MIN_RANGE", "MJCF_NAME", "write_mjcf"]
+
 MJCF_NAME = "model.xml"
 MESH_DIR = "meshes"
 DAMPING = 1.0   # N m s/rad or N s/m

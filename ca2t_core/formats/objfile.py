@@ -35,6 +35,9 @@ import numpy as np
 from ..errors import ObjectFolderError
 from ..geometry.articulated import Material, Mesh
 
+__all__ = ["check_obj_numbers", "ns_to_roughness", "read_mtl", "read_obj", "resolve_inside",
+           "roughness_to_ns", "unique_material_names", "write_mtl", "write_obj"]
+
 _DEFAULT_MATERIAL = "default"
 
 

@@ -56,6 +56,9 @@ from ..geometry.articulated import ArticulatedObject, Joint, Link, Mesh
 from ..geometry.frame import canonical_to_partnet
 from .objfile import read_obj, resolve_inside, write_mtl, write_obj
 
+__all__ = ["MESH_DIR", "META_JSON", "MOBILITY_JSON", "ROOT_RPY", "SAPIEN_TO_CANONICAL", "SEMANTICS", "URDF",
+           "URDF_JOINT_TYPES", "link_name_map", "load_object", "rpy_matrix", "write_object"]
+
 URDF = "mobility.urdf"
 MOBILITY_JSON = "mobility_v2.json"
 META_JSON = "meta.json"

@@ -31,6 +31,8 @@ from ..geometry.articulated import ArticulatedObject, Mesh
 from ..geometry.frame import CANONICAL_TO_PARTNET
 from .objfile import unique_material_names, write_mtl, write_obj
 
+__all__ = ["EFFORT", "FRAMES", "MESH_DIR", "URDF_NAME", "VELOCITY", "link_frames", "urdf_path", "write_urdf"]
+
 FRAMES = ("blender", "partnet")
 URDF_NAME = "model.urdf"   # the Blender-frame file; the PartNet layout keeps mobility.urdf
 MESH_DIR = "meshes"

@@ -13,6 +13,8 @@ import numpy as np
 
 from .motion import PRISMATIC, REVOLUTE, MotionParams
 
+__all__ = ["ArticulatedObject", "JOINT_TYPES", "Joint", "Link", "Material", "Mesh"]
+
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 
 

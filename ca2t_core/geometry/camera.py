@@ -25,6 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["CameraPose", "UNIT_BOX_RADIUS", "fit_distance", "look_rotation", "rotation_error_deg",
+           "rotation_errors_deg", "sample_camera_pose"]
+
 # Below this cos(elevation) the camera looks (almost) straight down or up, where azimuth and
 # in-plane rotate about the same axis and cannot be told apart.
 _POLE_COS = 1e-7

@@ -14,6 +14,9 @@ import numpy as np
 
 from .motion import MotionParams
 
+__all__ = ["CANONICAL_TO_PARTNET", "Normalization", "PARTNET_TO_CANONICAL", "canonical_to_partnet",
+           "partnet_to_canonical"]
+
 # (4, 4) from PartNet-Mobility mesh coordinates to the canonical frame: (x, y, z) -> (x, -z, y).
 PARTNET_TO_CANONICAL = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
 CANONICAL_TO_PARTNET = PARTNET_TO_CANONICAL.T.copy()

@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["DENSITY", "Inertial", "MIN_EXTENT", "MIN_MASS", "SHEET_DENSITY", "enclosed_volume", "is_closed",
+           "link_inertial", "surface_area"]
+
 DENSITY = 600.0        # kg/m^3 (wood)
 SHEET_DENSITY = 6.0    # kg/m^2 (1 cm of the same)
 MIN_MASS = 1e-3        # kg: a tiny part still gets a mass a solver can invert

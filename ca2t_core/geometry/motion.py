@@ -11,6 +11,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ["MOTION_TYPES", "MotionParams", "PRISMATIC", "REVOLUTE", "apply_motion", "keyframe_magnitudes",
+           "rotation_matrix"]
+
 REVOLUTE = "revolute"
 PRISMATIC = "prismatic"
 MOTION_TYPES = (REVOLUTE, PRISMATIC)

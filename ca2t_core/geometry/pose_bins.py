@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["AXES", "bin_centers", "bin_layout", "bin_widths", "decode_pose", "decode_poses", "encode_pose",
+           "encode_poses"]
+
 AXES = ("azimuth", "elevation", "inplane")
 
 

@@ -22,6 +22,8 @@ import numpy as np
 from ..errors import InputError
 from .sampling import face_areas
 
+__all__ = ["connected_labels", "pseudo_parts", "weld_vertices"]
+
 
 def weld_vertices(vertices, tolerance: float) -> np.ndarray:
     """(V,) int64 id per vertex, equal for vertices on the same ``tolerance``-sized grid cell.

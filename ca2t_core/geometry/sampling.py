@@ -10,6 +10,8 @@ import numpy as np
 
 from ..errors import InputError
 
+__all__ = ["face_areas", "sample_labeled", "sample_object", "sample_per_part", "sample_surface"]
+
 
 def face_areas(vertices, faces) -> np.ndarray:
     """(F,) float64 triangle areas. The cross product is written out per component: the same

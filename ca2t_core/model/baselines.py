@@ -23,6 +23,9 @@ import numpy as np
 
 from ..geometry.motion import MOTION_TYPES, MotionParams
 
+__all__ = ["BaselinePrediction", "FreqMot", "RANDMOT_MAX_SAMPLES", "RandMot", "baseline_statistics",
+           "kmeans", "most_frequent_cluster_mean", "moving_area_shares"]
+
 RANDMOT_MAX_SAMPLES = 5000   # training labels kept for RandMot (a uniform subsample)
 
 

@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+__all__ = ["COLUMNS", "EVAL_SEG_POINTS", "GREY", "HIGHER_IS_BETTER", "METHODS", "ORACLES", "PAPER_ROWS",
+           "SUCCESS_KEYS", "add_arguments", "draw_grid", "evaluate", "format_table", "run", "splat"]
+
 METHODS = ("ca2t", "randmot", "freqmot")
 EVAL_SEG_POINTS = 1000
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
+__all__ = ["ca2t_loss", "mask_loss", "part_choice_loss"]
+
 
 def _huber(pred, target, delta):
     """(B, ...) -> (B,) Huber summed over non-batch dimensions."""

@@ -31,6 +31,12 @@ import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 
+__all__ = ["F1_THRESHOLD", "METRIC_KEYS", "POSE_THRESHOLD_DEG", "RECALL_AXIS_DEG", "RECALL_ORIGIN",
+           "SUCCESS_AXIS_DEG", "SUCCESS_ORIGIN", "SampleResult", "aggregate", "articulate", "axis_error_deg",
+           "canonical_axes", "chamfer_distance", "f1_score", "is_success", "joint_matches", "line_distance",
+           "mag_p_error", "mag_r_error_deg", "nearest_both_ways", "origin_l1", "pose_accuracy",
+           "score_sample", "seg_accuracy", "type_accuracy"]
+
 POSE_THRESHOLD_DEG = 30.0
 F1_THRESHOLD = 0.1
 METRIC_KEYS = ("pose_acc30", "type_acc", "axis_err_deg", "origin_l1", "mag_r_err_deg", "mag_p_err",

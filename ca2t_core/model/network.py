@@ -29,6 +29,11 @@ import torch.nn.functional as F
 from ..geometry.motion import MOTION_TYPES
 from ..geometry.pose_bins import decode_poses
 
+__all__ = ["BasicBlock", "CA2TNet", "Encoding", "INFERENCE_MARGIN", "MASK_DECODER_WIDTH", "MotionBranch",
+           "PixelAligned", "PointNetEncoder", "PoseBranch", "ResNet18", "SegmentationBranch", "SplitLinear",
+           "camera_matrices", "decode", "fourier_features", "images_to_tensor", "part_pooled_features",
+           "project_points", "sample_map"]
+
 # Inference cameras stand back this factor beyond the tight fit of the rest state (the middle of
 # the renderer's framing margins, ``render_plan.FIT_MARGIN``).
 INFERENCE_MARGIN = 1.12

@@ -27,6 +27,10 @@ import sys
 import time
 from pathlib import Path
 
+__all__ = ["CHECKPOINT_FORMAT", "JsonlLog", "WEIGHTS_FORMAT", "add_arguments", "apply_overrides",
+           "atomic_save", "draw_loss_curve", "export_weights", "forward", "lr_at", "run", "to_device",
+           "train", "validate", "warm_start"]
+
 CHECKPOINT_FORMAT = "ca2t-net-checkpoint/1"
 WEIGHTS_FORMAT = "ca2t-net-weights/1"
 

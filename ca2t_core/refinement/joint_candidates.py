@@ -28,6 +28,11 @@ import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 
+__all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "FRAME_ALIGNED_SLACK", "GRID_CELLS", "GRID_PAD",
+           "JointCandidate", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT", "PENETRATION_POINTS", "PLANE_BIN",
+           "PLANE_MIN_SHARE", "PartBox", "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines",
+           "joint_candidates", "oriented_box", "slab_edge_lines"]
+
 GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
                              # unit box, coarse enough that a few thousand samples close the shell
 GRID_PAD = 0.6               # grid margin around the object, normalized units (parts leave it when moved)

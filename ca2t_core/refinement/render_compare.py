@@ -27,6 +27,12 @@ import numpy as np
 from ..geometry.camera import CameraPose, fit_distance
 from ..geometry.motion import PRISMATIC, MotionParams, apply_motion
 
+__all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "MAGNITUDE_STEP",
+           "MARGIN_BOUNDS", "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_SIZE",
+           "SCENE_POINTS", "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View",
+           "default_magnitudes", "downsample", "foreground_estimate", "magnitude_sweep", "mask_score",
+           "pattern_search", "refine_view", "render_masks", "soft_iou", "splat_labels"]
+
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
 SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)

@@ -19,6 +19,10 @@ import numpy as np
 from ..geometry.motion import REVOLUTE, MotionParams
 from .joint_candidates import JointCandidate
 
+__all__ = ["ANGLE_SCALE_DEG", "CENTRE_COST", "CONTACT_WEIGHT", "FLIP_COST", "ORIGIN_SCALE",
+           "SNAP_TOLERANCE_DEG", "SnapResult", "axis_angle_deg", "candidate_cost", "line_distance",
+           "ranked_candidates", "snap_motion", "snapped_motion"]
+
 SNAP_TOLERANCE_DEG = 35.0     # a 30-degree tilt still snaps; the frame diagonal (54.7) does not
 ANGLE_SCALE_DEG = 25.0       # cost 1 per this many degrees between the axes
 ORIGIN_SCALE = 0.25          # cost 1 per this distance (normalized units) from the predicted origin

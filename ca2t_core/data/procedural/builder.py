@@ -25,6 +25,9 @@ from ...config import Config
 from ...geometry.articulated import ArticulatedObject, Joint, Link, Mesh
 from .primitives import merge
 
+__all__ = ["DEG", "GenerationError", "ObjectBuilder", "ROOT", "bottom_hinge", "lid_hinge", "side_hinge",
+           "top_hinge"]
+
 DEG = np.pi / 180.0
 # the body is link_0 and part k is link_k above joint_k, the names PartNet-Mobility folders use
 ROOT = "link_0"

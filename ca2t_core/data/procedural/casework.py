@@ -22,6 +22,9 @@ import numpy as np
 from . import primitives as P
 from .builder import DEG, ObjectBuilder, bottom_hinge, side_hinge, top_hinge
 
+__all__ = ["Carcass", "Cell", "Column", "FRONT_KINDS", "Style", "add_fronts", "build_carcass", "door",
+           "drawer", "handle", "panel_boxes"]
+
 FRONT_KINDS = ("door_left", "door_right", "door_double", "drawer", "flap_down", "flap_up")
 
 

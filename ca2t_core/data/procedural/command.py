@@ -15,6 +15,8 @@ from pathlib import Path
 from ...errors import InputError
 from .generator import CATEGORIES, JOINT_SHARE, category_of, generate_object, object_name, object_rng
 
+__all__ = ["add_arguments", "run", "similar_parts", "summary"]
+
 
 def add_arguments(parser) -> None:
     parser.add_argument("--out", required=True, help="folder that receives one folder per object")

@@ -16,6 +16,9 @@ from ..joint_options import randomize_joints
 from . import appliances, assembly, containers, fixtures, storage
 from .builder import GenerationError, ObjectBuilder
 
+__all__ = ["ALL_KINDS", "ASSEMBLY", "CATEGORIES", "JOINT_SHARE", "MAX_TRIES", "category_of", "generate",
+           "generate_object", "object_name", "object_rng"]
+
 # category -> (function filling an ObjectBuilder from an rng, label of the body link)
 CATEGORIES = {
     "StorageFurniture": (storage.storage_furniture, "body"),

@@ -20,6 +20,9 @@ import numpy as np
 from ...geometry.articulated import Material, Mesh
 from ...geometry.motion import MotionParams
 
+__all__ = ["box", "box_union", "cylinder", "ellipse", "lathe", "loft", "merge", "rotated", "rounded_box",
+           "rounded_rect", "slab_with_round_hole", "solid", "translated", "tube"]
+
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
