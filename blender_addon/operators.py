@@ -148,7 +148,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
 
     @staticmethod
     def _predict(predictor, image, source, seed, refine=True):
-        return predictor.predict(image, source.vertices, source.triangles,
+        return predictor.predict(image, source.vertices, source.triangles, face_areas=source.tri_area,
                                  face_parts=source.candidates, seed=seed, refine=bool(refine))
 
     def _finish(self, context, body, source, prediction, path):

@@ -117,3 +117,14 @@ def test_dense_ids_are_np_unique_inverse_without_the_sort():
     from ca2t_core.geometry.pseudo_parts import _dense_ids
     ids = np.random.default_rng(2).choice([3, 7, 8, 20, 41], size=1000)
     np.testing.assert_array_equal(_dense_ids(ids, 50), np.unique(ids, return_inverse=True)[1])
+
+
+def test_areas_given_by_the_caller_are_used_and_checked():
+    from ca2t_core.errors import InputError
+    from ca2t_core.geometry.pseudo_parts import pseudo_parts
+    from ca2t_core.geometry.sampling import face_areas
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 0, 0], [6, 0, 0], [5, 1, 0]], float)
+    f = np.array([[0, 1, 2], [3, 4, 5]])
+    np.testing.assert_array_equal(pseudo_parts(v, f, areas=face_areas(v, f)), pseudo_parts(v, f))
+    with pytest.raises(InputError, match="1 face areas for 2 faces"):
+        pseudo_parts(v, f, areas=[1.0])

@@ -124,6 +124,8 @@ def pseudo_parts(vertices, faces, min_area_share: float = 0.002,
         return np.zeros(len(f), np.int64)
 
     areas = face_areas(v, f) if areas is None else np.asarray(areas, dtype=np.float64).reshape(-1)
+    if len(areas) != len(f):
+        raise InputError(f"{len(areas)} face areas for {len(f)} faces")
     comp_area = np.bincount(comp, weights=areas, minlength=n_comp)
     total = comp_area.sum()
     small = comp_area < min_area_share * total

@@ -253,7 +253,7 @@ class Predictor:
 
     # ---- the mesh path -----------------------------------------------------------------------
     def predict(self, image, vertices, faces, face_parts=None, seed: int = 0, refine=None,
-                object_mask=None, part_mask=None) -> Prediction:
+                object_mask=None, part_mask=None, face_areas=None) -> Prediction:
         """Predict the articulation of a rest-state mesh from one image.
 
         ``image``: path or (H, W, 3) uint8 RGB. ``vertices`` (V, 3) in the caller's frame (+Z up,
@@ -262,12 +262,15 @@ class Predictor:
         renumbered 0..P-1 in sorted order in the result. ``seed`` fixes the point sampling.
         ``refine``: None (the predictor's mode), True/"full", "snap", False/"raw" (see
         :meth:`refine_points`); ``object_mask``/``part_mask``: optional (H, W) [0, 1] target maps.
+        ``face_areas`` (F,): the faces' areas over ``vertices`` when the caller has them (the
+        add-on does), so that a million-face mesh is not measured twice.
         """
         from ..geometry.pseudo_parts import pseudo_parts
-        from ..geometry.sampling import face_areas, sample_labeled, sample_per_part
+        from ..geometry.sampling import face_areas as areas_of
+        from ..geometry.sampling import sample_labeled, sample_per_part
         v, f, used = _check_mesh(vertices, faces)
         if face_parts is None:
-            parts = pseudo_parts(v, f)
+            parts = pseudo_parts(v, f, areas=face_areas)
         else:
             fp = np.asarray(face_parts).reshape(-1)
             if len(fp) != len(f) or not np.issubdtype(fp.dtype, np.integer):
@@ -277,7 +280,7 @@ class Predictor:
         norm = Normalization.from_points(v[used])
         nv = norm.apply(v)
         rng = np.random.default_rng(seed)
-        areas = face_areas(nv, f)  # once: the three samplings below all weigh the faces by area
+        areas = areas_of(nv, f)  # once: the three samplings below all weigh the faces by area
         shape, shape_labels = sample_labeled(nv, f, parts, self.config.shape_points, rng, areas)
         n_parts = int(parts.max()) + 1
         if n_parts == 1:
