@@ -31,7 +31,16 @@ import numpy as np
 from ..geometry.camera import CameraPose
 from ..geometry.motion import REVOLUTE, MotionParams
 from .joint_candidates import BodyGrid, joint_candidates
-from .render_compare import ArticulatedScene, Targets, View, default_magnitudes, magnitude_sweep, refine_view
+from .render_compare import (
+    PART_WEIGHT,
+    SCENE_POINTS,
+    ArticulatedScene,
+    Targets,
+    View,
+    default_magnitudes,
+    magnitude_sweep,
+    refine_view,
+)
 from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
 
 __all__ = ["MODES", "ByMasks", "Hypothesis", "RefineSettings", "critic_rank", "hypothesis_label",
@@ -95,8 +104,14 @@ class RefineSettings:
     # with this one and the part IoU at half weight to 16.4); a part mask given from outside (a
     # true one) pins it and decides.
     magnitude_gain: ByMasks = ByMasks(silhouette=0.12, model=0.12, given=0.0)
-    # Rest-state samples the refinement renders and tests for penetration.
+    # Rest-state samples the refinement tests for penetration, and at most how many of them a
+    # render-and-compare view splats (an even stride).
     points: int = 4096
+    scene_points: int = SCENE_POINTS
+    # The moving-part IoU's weight next to the silhouette's in the mask score: the model's part
+    # masks are coarse (IoU 0.32 with the true ones); at 1.0, 200 held-out images scored Type 79.0
+    # / part 70.5% (`ca2t evaluate`, the network weights of that time), at 0.5 80.5 / 72.0%.
+    part_weight: float = PART_WEIGHT
     # The critic checks render-and-compare's best this many (about 80 hypotheses an image; the
     # true one is among the best 40 by mask score in 85-90% of O-split val images, all: 93%).
     critic_hypotheses: int = 40
@@ -117,7 +132,7 @@ class RefineSettings:
 
     def __post_init__(self):
         for name in ("alternative_parts", "joints_per_part", "finalists", "hypotheses_kept",
-                     "hypotheses_per_part_set", "points", "critic_hypotheses"):
+                     "hypotheses_per_part_set", "points", "scene_points", "critic_hypotheses"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"RefineSettings.{name} must be at least 1, not {getattr(self, name)!r}")
 
@@ -270,7 +285,8 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
     def scene_of(hyp):
         if id(hyp) not in scenes:
             scenes[id(hyp)] = ArticulatedScene(points, hyp.moving_parts[labels], hyp.motion, targets,
-                                               distance=distance)
+                                               max_points=settings.scene_points, distance=distance,
+                                               part_weight=settings.part_weight)
         return scenes[id(hyp)]
     for hyp in hyps:
         scene = scene_of(hyp)

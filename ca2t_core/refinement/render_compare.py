@@ -37,9 +37,8 @@ RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
 SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)
 MASK_CONFIDENCE = 0.8       # a target mask is used only when some pixel of it reaches this value
-# The moving-part IoU's weight next to the silhouette's: the model's part masks are coarse (IoU
-# 0.32 with the true ones); at 1.0, 200 held-out images scored Type 79.0 / part 70.5%, at 0.5
-# 80.5 / 72.0%.
+# The moving-part IoU's weight next to the silhouette's (the default of RefineSettings.part_weight,
+# which says how it was chosen).
 PART_WEIGHT = 0.5
 FOV_BOUNDS = (12.0, 75.0)
 MARGIN_BOUNDS = (0.8, 1.8)
@@ -154,12 +153,12 @@ def soft_iou(rendered, target) -> float:
     return float(np.minimum(r, t).sum() / union) if union > 0 else 0.0
 
 
-def mask_score(silhouette, part, object_target, part_target=None) -> float:
-    """Silhouette soft IoU, plus :data:`PART_WEIGHT` times the moving part's when a part target
-    is given. Higher is better; at most 1 (2 with a part target)."""
+def mask_score(silhouette, part, object_target, part_target=None, part_weight: float = PART_WEIGHT) -> float:
+    """Silhouette soft IoU, plus ``part_weight`` times the moving part's when a part target is
+    given. Higher is better; at most 1 (1 + part_weight with a part target)."""
     s = soft_iou(silhouette, object_target)
     if part_target is not None:
-        s += PART_WEIGHT * soft_iou(part, part_target)
+        s += part_weight * soft_iou(part, part_target)
     return s
 
 
@@ -213,10 +212,11 @@ class ArticulatedScene:
     """Rest-state points (N, 3) normalized, a ``moving`` (N,) bool mask and a joint ``motion``
     (its magnitude is the search's): renders and scores views against ``targets``. At most
     ``max_points`` of the points are rendered. ``distance``: the camera distance when it is known
-    (then a view's ``margin`` is ignored)."""
+    (then a view's ``margin`` is ignored). ``part_weight``: the moving part's IoU's weight in the
+    score (:func:`mask_score`)."""
 
     def __init__(self, points, moving, motion: MotionParams, targets: Targets, size: int = RENDER_SIZE,
-                 max_points: int = SCENE_POINTS, distance: float = None):
+                 max_points: int = SCENE_POINTS, distance: float | None = None, part_weight: float = PART_WEIGHT):
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         stride = max(1, len(points) // max_points)
         self.points = points[::stride]
@@ -227,6 +227,7 @@ class ArticulatedScene:
         self.evaluations = 0
         self._cache = None
         self.distance = distance   # a known camera distance (the true camera's) instead of the framing
+        self.part_weight = part_weight
 
     def articulated(self, magnitude: float) -> np.ndarray:
         """(N, 3) the points at ``magnitude`` (the last one asked for is kept: a camera search
@@ -253,7 +254,7 @@ class ArticulatedScene:
         pts = self.articulated(view.magnitude)
         sil, part = render_masks(pts, self.moving, self.pose(view), self.size,
                                  with_part=self.targets.part is not None)
-        return mask_score(sil, part, self.targets.object, self.targets.part)
+        return mask_score(sil, part, self.targets.object, self.targets.part, self.part_weight)
 
     def initial_margin(self, pose: CameraPose, magnitude: float) -> float:
         """The margin whose silhouette has the target's area (apparent size ~ 1 / margin)."""
