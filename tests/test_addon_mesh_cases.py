@@ -1,6 +1,7 @@
-"""Meshes that are one piece, or far from the origin: a one-piece mesh the network cannot split
-gets a message that says what to do; a mesh a million units from the origin transfers as well as
-one at the origin (the arithmetic is float64 until normalized)."""
+"""Meshes that are one piece, or far from the origin: a one-piece mesh is split per face where the
+network calls faces movable, and when it calls none it gets a message that says what to do; a
+mesh a million units from the origin transfers as well as one at the origin (the arithmetic is
+float64 until normalized)."""
 import numpy as np
 import pytest
 
@@ -27,18 +28,67 @@ def test_one_piece_mesh_says_how_to_split_it():
         plan.select_moving_parts([True], [0.2])
 
 
-def test_one_piece_cube_in_blender_reports_what_to_do(files):
+@pytest.fixture
+def steered(files):
+    """``use(rule)``: the add-on's predictor (the tiny checkpoint, no refinement) with P(movable)
+    of each query point given by ``rule(normalized points) -> (Q,)``; the cache is emptied after,
+    so later tests load the plain one."""
+    from blender_addon import operators
+    from ca2t_core.model.predictor import Predictor
+
+    def use(rule):
+        bpy.context.scene.ca2t.refine = False  # the network's decision as it is
+        p = Predictor(files["checkpoint"], refine="raw")
+        real = p.predict_points
+
+        def predict_points(image, shape_points, shape_labels, query_points, query_labels):
+            pp = real(image, shape_points, shape_labels, query_points, query_labels)
+            pp.point_probabilities = np.asarray(rule(np.asarray(query_points)), float)
+            return pp
+
+        p.predict_points = predict_points
+        operators.set_predictor(bpy.context, p)
+
+    yield use
+    operators._PREDICTORS.clear()
+
+
+def _one_piece_cube(files):
     _fresh(files)
-    bpy.ops.mesh.primitive_cube_add()
-    before = sorted(o.name for o in bpy.data.objects)
-    try:
-        result = bpy.ops.object.ca2t_transfer()
-    except RuntimeError as exc:
-        assert "Separate" in str(exc) and "Traceback" not in str(exc)
-    else:  # the network split it per face: a part came off
-        assert result == {"FINISHED"} and bpy.context.active_object.ca2t.part is not None
-        return
-    assert sorted(o.name for o in bpy.data.objects) == before
+    bpy.ops.mesh.primitive_cube_add()  # one piece: a single candidate part for the predictor
+    cube = bpy.context.active_object
+    cube.select_set(True)
+    return cube
+
+
+def test_one_piece_cube_in_blender_reports_what_to_do(files, steered):
+    """No face of a one-piece mesh called movable: the whole mesh would move, so Transfer refuses
+    with how to separate the part, and the scene stays as it was."""
+    cube = _one_piece_cube(files)
+    steered(lambda q: np.full(len(q), 0.2))
+    objects, meshes = sorted(o.name for o in bpy.data.objects), sorted(m.name for m in bpy.data.meshes)
+    with pytest.raises(RuntimeError) as err:
+        bpy.ops.object.ca2t_transfer()
+    message = str(err.value)
+    assert "the mesh is one piece and none of its faces was predicted to move" in message
+    assert "Separate > By Loose Parts" in message and "Traceback" not in message
+    assert sorted(o.name for o in bpy.data.objects) == objects
+    assert sorted(m.name for m in bpy.data.meshes) == meshes       # no baked copy left behind
+    assert cube.ca2t.role == "NONE" and cube.ca2t.part is None
+    assert len(cube.data.polygons) == 6 and cube.visible_get()
+
+
+def test_one_piece_cube_in_blender_is_split_where_faces_are_movable(files, steered):
+    """Faces of a one-piece mesh called movable (here its top): they come off as the part."""
+    cube = _one_piece_cube(files)
+    steered(lambda q: np.where(q[:, 2] > 0.4, 0.9, 0.1))   # the top face's two triangles
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    part = cube.ca2t.part
+    assert part is not None and len(part.data.polygons) == 1 and len(cube.data.polygons) == 5
+    bpy.context.scene.frame_set(bpy.context.scene.ca2t.frame_start)
+    top = np.array([part.matrix_world @ v.co for v in part.data.vertices])
+    np.testing.assert_allclose(top[:, 2], 1.0, atol=1e-5)        # the primitive's top is at z = 1
+    assert all(p.center.z < 1 - 1e-5 for p in cube.data.polygons)  # the body keeps the rest
 
 
 def _transfer_at(files, offset):

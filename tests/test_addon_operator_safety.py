@@ -1,8 +1,17 @@
 """A running transfer is safe and the result operators say what they did: the model loads off
-the UI thread (the loader touches no bpy), Transfer is greyed out while a run is going, and
-Reset / Flip / Revert report their effect, or refuse with a message when the part was deleted
-by hand (no AttributeError)."""
+the UI thread (the loader touches no bpy), Transfer is greyed out while a run is going, a body
+deleted or undone during a run ends it with a message, and Reset / Flip / Revert report their
+effect, or refuse with a message when the part was deleted by hand (no AttributeError).
+
+The interactive run (``invoke`` -> worker thread -> ``modal`` timer ticks) needs a window: in
+background mode ``bpy.ops`` never calls ``invoke`` (``INVOKE_DEFAULT`` runs ``execute``) and an
+operator instance cannot be made from Python. So ``UiRun`` runs the operator's own methods
+(``invoke``, ``modal`` and what they call, taken from the class) on a plain object, with
+``bpy.context`` plus a stand-in window, window manager (timer, progress, modal handler) and
+workspace (status text); the test delivers the timer ticks. The worker thread, the predictor,
+the scene and ``poll`` (through ``bpy.ops``) are the real ones."""
 import threading
+from types import SimpleNamespace
 
 import pytest
 
@@ -47,14 +56,184 @@ def test_model_loads_in_a_worker_thread(files):
     assert not errors and got["predictor"] is operators.get_predictor(bpy.context)
 
 
-def test_transfer_is_disabled_while_a_run_is_going(body):
+class _WindowManager:
+    """What ``invoke`` / ``modal`` ask of the window manager, recorded."""
+
+    def __init__(self):
+        self.timers, self.handlers, self.progress = [], [], []
+
+    def event_timer_add(self, step, window=None):
+        assert window is not None
+        self.timers.append(object())
+        return self.timers[-1]
+
+    def event_timer_remove(self, timer):
+        self.timers.remove(timer)
+
+    def modal_handler_add(self, operator):
+        self.handlers.append(operator)
+        return True
+
+    def progress_begin(self, lo, hi):
+        self.progress.append(("begin", lo, hi))
+
+    def progress_update(self, value):
+        self.progress.append(("update", value))
+
+    def progress_end(self):
+        self.progress.append(("end",))
+
+
+class _Workspace:
+    def __init__(self):
+        self.status = None
+
+    def status_text_set(self, text):
+        self.status = text
+
+
+class _UiContext:
+    """``bpy.context`` as a UI run sees it: a window, its window manager and workspace."""
+
+    def __init__(self):
+        self.window = "the window"
+        self.window_manager = _WindowManager()
+        self.workspace = _Workspace()
+
+    def __getattr__(self, name):
+        return getattr(bpy.context, name)
+
+
+def ui_run():
+    """A plain object with ``OBJECT_OT_ca2t_transfer``'s own methods and class attributes
+    (``invoke``, ``modal`` and the add-on's base classes'), its reports recorded in ``reports``."""
     from blender_addon import operators
+    ns = {}
+    for klass in reversed(operators.OBJECT_OT_ca2t_transfer.__mro__):
+        if klass.__module__.split(".")[0] == operators.__name__.split(".")[0]:  # the add-on's, not bpy's
+            ns.update({k: v for k, v in vars(klass).items() if not k.startswith("__")})
+    ns.update(image="", report=lambda self, level, message: self.reports.append((level, message)))
+    run = type("UiRun", (), ns)()
+    run.reports = []
+    return run
+
+
+TIMER, ESC = SimpleNamespace(type="TIMER"), SimpleNamespace(type="ESC")
+
+
+@pytest.fixture
+def gated(files):
+    """The add-on's predictor (the tiny checkpoint) held at the start of ``predict`` until
+    ``release`` is set; ``entered`` is set once the worker thread is in there."""
+    from blender_addon import operators
+    from ca2t_core.model.predictor import Predictor
+    real = Predictor(files["checkpoint"])
+    gate = SimpleNamespace(entered=threading.Event(), release=threading.Event(), calls=0)
+
+    class Held:
+        def predict(self, *args, **kw):
+            gate.calls += 1
+            gate.entered.set()
+            assert gate.release.wait(120), "the test never released the prediction"
+            return real.predict(*args, **kw)
+
+    S.fresh_blender(files["checkpoint"])
+    bpy.context.scene.ca2t.image_path = str(files["photo"])
+    operators.set_predictor(bpy.context, Held())
+    yield gate
+    gate.release.set()
+    operators._RUNNING.clear()
+    operators._PREDICTORS.clear()
+
+
+def _body():
+    obj = S.mesh_object(bpy, S.cabinet().mesh())
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def _start(gate):
+    """Start an interactive transfer of the active object; returns (run, its context) once the
+    worker thread is inside ``predict``."""
+    run, context = ui_run(), _UiContext()
+    assert run.invoke(context, None) == {"RUNNING_MODAL"}
+    assert gate.entered.wait(60), "the worker thread never reached the predictor"
+    assert context.window_manager.handlers == [run] and len(context.window_manager.timers) == 1
+    assert "Esc to cancel" in context.workspace.status
+    return run, context
+
+
+def _ended(run, context):
+    """The run left nothing behind: not running, timer removed, progress and status ended."""
+    from blender_addon import operators
+    assert run not in operators._RUNNING
+    assert context.window_manager.timers == [] and context.window_manager.progress[-1] == ("end",)
+    assert context.workspace.status is None
+
+
+def test_transfer_is_disabled_while_a_run_is_going(gated):
+    body = _body()
     assert bpy.ops.object.ca2t_transfer.poll()
-    operators._RUNNING.append("a run")
-    try:
-        assert not bpy.ops.object.ca2t_transfer.poll()
-    finally:
-        operators._RUNNING.remove("a run")
+    run, context = _start(gated)
+    assert run._thread.is_alive()
+    assert not bpy.ops.object.ca2t_transfer.poll(), "Transfer must be greyed out during a run"
+    assert run.modal(context, TIMER) == {"RUNNING_MODAL"}   # a tick while the network runs
+    assert not bpy.ops.object.ca2t_transfer.poll()
+    assert body.ca2t.role == "NONE"                          # nothing applied yet
+    gated.release.set()
+    run._thread.join(120)
+    assert not run._thread.is_alive()
+    assert run.modal(context, TIMER) == {"FINISHED"}
+    _ended(run, context)
+    assert bpy.ops.object.ca2t_transfer.poll(), "Transfer is available again after the run"
+    assert body.ca2t.role == "BODY" and body.ca2t.part is not None and gated.calls == 1
+    assert run.reports and run.reports[-1][0] == {"INFO"}
+
+
+def test_escape_cancels_a_run_and_changes_nothing(gated):
+    body = _body()
+    objects = sorted(o.name for o in bpy.data.objects)
+    run, context = _start(gated)
+    assert run.modal(context, ESC) == {"CANCELLED"}
+    _ended(run, context)
+    assert run.reports == [({"ERROR"}, "transfer cancelled")]
+    assert bpy.ops.object.ca2t_transfer.poll()
+    gated.release.set()
+    run._thread.join(120)
+    assert sorted(o.name for o in bpy.data.objects) == objects and body.ca2t.role == "NONE"
+
+
+@pytest.mark.parametrize("how", ["deleted", "removed from the scene", "undone"])
+def test_body_gone_during_a_run_ends_it_with_a_message(gated, how):
+    if how == "undone":
+        bpy.ops.ed.undo_push(message="empty scene")
+    body = _body()
+    name = body.name
+    if how == "undone":
+        bpy.ops.ed.undo_push(message="body added")
+    run, context = _start(gated)
+    if how == "deleted":
+        bpy.data.objects.remove(body)
+    elif how == "removed from the scene":
+        bpy.context.scene.collection.objects.unlink(body)   # the object stays in bpy.data
+    else:
+        assert bpy.ops.ed.undo() == {"FINISHED"}            # back before the body was added
+        assert name not in bpy.data.objects
+    assert run._thread.is_alive()                            # the network is still running
+    assert run.modal(context, TIMER) == {"CANCELLED"}       # the next tick ends the run
+    _ended(run, context)
+    assert len(run.reports) == 1
+    level, message = run.reports[0]
+    assert level == {"ERROR"} and "the object went away while" in message
+    assert "(deleted or undone); nothing was changed" in message
+    gated.release.set()
+    run._thread.join(120)
+    # the prediction that arrives afterwards is dropped: no part, no arrow appears
+    assert not [o.name for o in bpy.data.objects if o.name != name and o.name.startswith(name)]
+    assert not [m.name for m in bpy.data.meshes if "ca2t" in m.name]   # nor the baked copy
+    _body()
+    assert bpy.ops.object.ca2t_transfer.poll(), "Transfer is available again for the next object"
 
 
 def test_reset_flip_revert_report_what_they_did(body, capfd):

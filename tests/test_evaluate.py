@@ -203,3 +203,36 @@ def test_success_keys_and_the_oracle_rungs(trained, tmp_path):
                  str(out2), "--max-samples", "4", "--no-progress", "--threads", "1", "--no-refine"]) == 0
     raw = json.loads(out2.read_text())["ca2t"]
     assert raw["success"] == raw["success_top3"] == raw["success_top10"]
+
+
+def test_grid_png_has_a_row_per_kept_sample_and_three_panels(trained, tmp_path):
+    """``--grid PNG``: a picture 3 panels wide (input, ground truth, prediction; 192 px each)
+    with one 192 px row per kept sample (up to 8, evenly spaced) under a 20 px title band, the
+    input photo in the first panel and the moving points red; the folder is made, no temporary
+    is left."""
+    from PIL import Image
+
+    from ca2t_core.cli import main
+    data_dir, ck = trained
+    grid = tmp_path / "new" / "grid.png"
+    table = tmp_path / "t.json"
+    assert main(["evaluate", "--data", str(data_dir), "--checkpoint", str(ck), "--split", "all", "--json",
+                 str(table), "--max-samples", "3", "--no-refine", "--no-progress", "--threads", "1",
+                 "--grid", str(grid)]) == 0
+    n = json.loads(table.read_text())["ca2t"]["n"]
+    assert n == 3
+    picture = Image.open(grid)
+    assert picture.format == "PNG" and picture.mode == "RGB"
+    assert picture.size == (3 * 192, n * 192 + 20)
+    assert sorted(p.name for p in grid.parent.iterdir()) == ["grid.png"]
+    a = np.asarray(picture).astype(int)
+    assert (a[:20] < 128).all(axis=2).any(), "the titles are drawn in the band on top"
+    red = (a[..., 0] == 220) & (a[..., 1] == 40) & (a[..., 2] == 40)
+    grey_points = (a == 140).all(axis=2)
+    for r in range(n):
+        row = slice(20 + r * 192, 20 + (r + 1) * 192)
+        photo = a[row, :192]
+        assert photo.std() > 1 and not (photo == 255).all(), f"row {r}: the input photo is pasted"
+        truth, prediction = (slice(192 * j, 192 * (j + 1)) for j in (1, 2))
+        assert red[row, truth].any() and grey_points[row, truth].any(), f"row {r}: moving red, static grey"
+        assert (red[row, prediction] | grey_points[row, prediction]).any(), f"row {r}: the prediction is drawn"

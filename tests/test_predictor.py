@@ -57,6 +57,23 @@ def test_missing_weights_say_what_to_do(tmp_path):
         Predictor(tmp_path / "none.pt")
 
 
+def steer(predictor, rule):
+    """Make ``predictor``'s network say ``rule(query_points, query_labels)`` (Q,) for P(movable)
+    of its query points (everything else, pose and motion, stays the network's): the branches of
+    the part decision run with probabilities the test chose."""
+    real = predictor.predict_points
+    seen = []
+
+    def steered(image, shape_points, shape_labels, query_points, query_labels):
+        pp = real(image, shape_points, shape_labels, query_points, query_labels)
+        pp.point_probabilities = np.asarray(rule(np.asarray(query_points), np.asarray(query_labels)), float)
+        seen.append((np.asarray(query_points), np.asarray(query_labels)))
+        return pp
+
+    predictor.predict_points = steered
+    return seen
+
+
 def test_predict_parts_pose_and_transfer_json(weights, image):
     p = Predictor(weights)
     v, f = cabinet()
@@ -65,9 +82,6 @@ def test_predict_parts_pose_and_transfer_json(weights, image):
     assert pred.part_probabilities.shape == pred.part_movable_share.shape == pred.moving_parts.shape == (3,)
     assert pred.moving_parts.any()
     assert np.all((pred.part_probabilities >= 0) & (pred.part_probabilities <= 1))
-    passed = pred.part_movable_share > p.threshold
-    if passed.any():
-        assert np.array_equal(pred.moving_parts, passed)
     assert pred.motion.magnitude >= 0
     assert -90 <= pred.pose.elevation <= 90
     d = json.loads(json.dumps(pred.to_dict()))
@@ -76,6 +90,25 @@ def test_predict_parts_pose_and_transfer_json(weights, image):
     assert faces == list(range(len(f)))                     # every face in exactly one part
     assert [part["moving"] for part in d["parts"]] == pred.moving_parts.tolist()
     assert set(d["motion"]) == {"type", "axis", "origin", "magnitude"}
+
+
+@pytest.mark.parametrize("threshold, moving", [(0.5, [False, True, False]), (0.4, [False, True, True])])
+def test_a_part_moves_when_more_than_threshold_of_its_points_are_movable(weights, image, threshold, moving):
+    """The paper's rule on probabilities the test chose (the network alone, no refinement): the
+    body's points all static, the door's all movable, the drawer's exactly half: at 0.5 "more
+    than half" leaves the drawer, at 0.4 it moves too."""
+    p = Predictor(weights, threshold=threshold, refine="raw", points_per_part=10)
+    v, f = cabinet()
+    # part 0 (the body, the largest component) 0.2; part 1 0.9; part 2 alternately 0.9 and 0.1
+    seen = steer(p, lambda q, labels: np.select(
+        [labels == 0, labels == 1, np.arange(len(labels)) % 2 == 0], [0.2, 0.9, 0.9], 0.1))
+    pred = p.predict(image, v, f)
+    assert len(seen) == 1 and np.array_equal(seen[0][1], np.repeat([0, 1, 2], 10))  # 10 points per part
+    np.testing.assert_allclose(pred.part_movable_share, [0.0, 1.0, 0.5])
+    np.testing.assert_allclose(pred.part_probabilities, [0.2, 0.9, 0.5])
+    assert pred.moving_parts.tolist() == moving
+    assert np.array_equal(pred.moving_faces(), np.isin(pred.face_parts, np.flatnonzero(moving)))
+    assert [part["moving"] for part in pred.to_dict()["parts"]] == moving
 
 
 def test_motion_comes_back_in_the_callers_frame(weights, image):
@@ -110,16 +143,34 @@ def test_no_part_passing_falls_back_to_the_most_probable(weights, image):
 
 
 def test_single_piece_mesh_is_split_per_face(weights, image):
-    p = Predictor(weights)
+    """One candidate part: each face's centroid is classified and the movable faces become the
+    moving part (face_parts 1), the rest the static one (0). Steered: the faces on the +X side."""
+    p = Predictor(weights, refine="raw")
     v, f = box([-0.5, -0.3, -0.5], [0.5, 0.3, 0.5])
+    seen = steer(p, lambda q, labels: np.where(q[:, 0] > 0, 0.9, 0.1))
     pred = p.predict(image, v, f)
-    assert pred.face_parts.shape == (len(f),)
-    movable = pred.point_probabilities > 0.5
-    if movable.any():
-        assert np.array_equal(pred.face_parts, movable.astype(int))
-        assert pred.moving_parts.tolist() == [False, True]
-    else:
-        assert pred.moving_parts.tolist() == [True] and not pred.face_parts.any()
+    plus_x = v[f].mean(1)[:, 0] > 0                  # the box is centred: +X here is +X normalized
+    assert 0 < plus_x.sum() < len(f)
+    assert len(seen) == 1 and len(seen[0][0]) == len(f)   # one query point per face
+    np.testing.assert_allclose(seen[0][0], pred.normalization.apply(v)[f].mean(1))  # its centroid
+    assert np.array_equal(pred.face_parts, plus_x.astype(int))
+    assert pred.moving_parts.tolist() == [False, True]
+    assert np.array_equal(pred.moving_faces(), plus_x)
+    np.testing.assert_allclose(pred.part_probabilities, [0.1, 0.9])
+    np.testing.assert_allclose(pred.part_movable_share, [0.0, 1.0])
+    parts = pred.to_dict()["parts"]
+    assert parts[1]["faces"] == np.flatnonzero(plus_x).tolist() and parts[1]["moving"]
+
+
+def test_single_piece_mesh_with_no_face_passing_moves_as_a_whole(weights, image):
+    """README: "when no face passes there, the whole mesh is marked moving"."""
+    p = Predictor(weights, refine="raw")
+    v, f = box([-0.5, -0.3, -0.5], [0.5, 0.3, 0.5])
+    steer(p, lambda q, labels: np.full(len(q), 0.3))
+    pred = p.predict(image, v, f)
+    assert pred.moving_parts.tolist() == [True] and not pred.face_parts.any()
+    np.testing.assert_allclose(pred.part_probabilities, [0.3])
+    assert pred.moving_faces().all()
 
 
 def test_given_face_parts_and_image_path(weights, image, tmp_path):

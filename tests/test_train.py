@@ -65,23 +65,36 @@ def test_train_writes_checkpoint_log_and_curve(data_dir, tmp_path):
 
 def test_samples_missing_from_disk_are_named_not_dropped_silently(data_dir, tmp_path, capsys):
     """A split listing samples that samples/ lacks trains on the rest with one warning line per
-    part that names them; with every training sample gone it refuses."""
+    part (train, val) that names them; with every train or every val sample gone it refuses."""
     import shutil
     data = tmp_path / "data"
     shutil.copytree(data_dir, data, ignore=shutil.ignore_patterns("cache"))
-    train_ids = json.loads((data / "splits.json").read_text())["o_split"]["train"]
-    gone = train_ids[2]
-    (data / "samples" / f"{gone}.png").unlink()
+    split = json.loads((data / "splits.json").read_text())["o_split"]
+    train_ids, val_ids = split["train"], split["val"]
+    gone_train, gone_val = train_ids[2], val_ids[0]
+    (data / "samples" / f"{gone_train}.png").unlink()
+    (data / "samples" / f"{gone_val}.json").unlink()
     capsys.readouterr()
     assert train(data, tmp_path / "run" / "ca2t.pt", "--max-steps", "1") == 0
     warning = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
-    assert len(warning) == 1
-    assert warning[0].startswith("ca2t train: warning: 1 of the") and gone in warning[0] and "train" in warning[0]
-    for sid in train_ids:
+    assert len(warning) == 2
+    assert warning[0].startswith(f"ca2t train: warning: 1 of the {len(train_ids)} o_split train samples")
+    assert gone_train in warning[0] and f"using the {len(train_ids) - 1} present" in warning[0]
+    assert warning[1].startswith(f"ca2t train: warning: 1 of the {len(val_ids)} o_split val samples")
+    assert gone_val in warning[1] and f"using the {len(val_ids) - 1} present" in warning[1]
+    log = records(tmp_path / "run" / "ca2t.log.jsonl")[0]
+    assert (log["train_samples"], log["val_samples"]) == (len(train_ids) - 1, len(val_ids) - 1)
+    for sid in val_ids:
         (data / "samples" / f"{sid}.json").unlink(missing_ok=True)
     assert train(data, tmp_path / "run2" / "ca2t.pt", "--max-steps", "1") == 1
     err = capsys.readouterr().err
-    assert "error: none of the" in err and "train samples" in err and "Traceback" not in err
+    assert "error: none of the" in err and "o_split val samples" in err and "Traceback" not in err
+    for sid in train_ids:
+        (data / "samples" / f"{sid}.json").unlink(missing_ok=True)
+    assert train(data, tmp_path / "run3" / "ca2t.pt", "--max-steps", "1") == 1
+    err = capsys.readouterr().err
+    assert "error: none of the" in err and "o_split train samples" in err and "Traceback" not in err
+    assert not (tmp_path / "run2").exists() or not (tmp_path / "run2" / "ca2t.pt").exists()
 
 
 def test_resume_continues_exactly(data_dir, tmp_path):
@@ -104,6 +117,32 @@ def test_time_budget_schedule():
     cfg = preset("paper")                       # 50 + 10 epochs: the last 1/6 at 1e-4
     assert lr_at(0.0, cfg) == 1e-3 and lr_at(0.83, cfg) == 1e-3
     assert lr_at(0.84, cfg) == 1e-4 and lr_at(1.0, cfg) == 1e-4
+
+
+def test_time_budget_stops_training_and_the_checkpoint_resumes(data_dir, tmp_path):
+    """``--time-budget`` end to end: with no --epochs the budget alone ends training (the check
+    runs after every step, so a budget far below one step's time stops after the first), the
+    checkpoint is written with the time used, and ``--resume`` continues from it."""
+    out = tmp_path / "run" / "ca2t.pt"
+    cfg = preset("tiny")
+    # --max-steps 20 only bounds the run should the budget not stop it
+    assert train(data_dir, out, "--time-budget", "1e-6", "--max-steps", "20") == 0
+    ck = torch.load(out, weights_only=True)
+    assert ck["state"]["step"] == 1, "the spent budget stops training after the step that spent it"
+    assert ck["state"]["time_used"] >= 1e-6 * 60 and ck["trained"]["time_used_s"] == ck["state"]["time_used"]
+    # the budget is spent: the step ran in its last 1/6, at the final learning rate
+    assert [g["lr"] for g in ck["optimizer"]["param_groups"]] == [cfg.lr_final]
+    saved = [r["reason"] for r in records(out.with_name("ca2t.log.jsonl")) if r["event"] == "checkpoint"]
+    assert saved[-2:] == ["stop", "end"]
+    first = ck["state"]["time_used"]
+    # resumed with a budget it is far from spending: it goes on from step 1 at the first rate
+    assert train(data_dir, out, "--resume", "--time-budget", "600", "--max-steps", "3") == 0
+    ck = torch.load(out, weights_only=True)
+    assert ck["state"]["step"] == 3 and ck["state"]["time_used"] > first
+    assert [g["lr"] for g in ck["optimizer"]["param_groups"]] == [cfg.lr]
+    log = records(out.with_name("ca2t.log.jsonl"))
+    resume = [r for r in log if r["event"] == "resume"]
+    assert len(resume) == 1 and resume[0]["state"]["step"] == 1
 
 
 def test_bad_override_is_a_user_error(data_dir, tmp_path, capsys):
