@@ -9,6 +9,9 @@
     python3 build.py test-bpy42 [ARGS]  the add-on tests again on Blender 4.2 LTS (bpy==4.2.23,
                                       in .venv-bpy42, which shares .venv's other packages)
     python3 build.py addon [--wheels DIR]   write dist/ca2t_articulation-<version>.zip
+    python3 build.py torch-requirements [--wheels DIR]   write blender_addon/torch_requirements.txt,
+                                      what the add-on's "Install PyTorch" installs: the torch,
+                                      Pillow and dependencies of .venv, each wheel's sha256
 
 Only the standard library is used here, so this runs on a fresh machine with nothing installed.
 """
@@ -17,8 +20,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import re
 import subprocess
 import sys
+import tempfile
 import venv
 from pathlib import Path
 
@@ -126,6 +131,66 @@ def addon(wheels: str | None) -> int:
     return subprocess.run(cmd, cwd=ROOT).returncode
 
 
+TORCH_REQUIREMENTS = ROOT / "blender_addon" / "torch_requirements.txt"
+TORCH_ROOTS = ("torch", "pillow")  # what "Install PyTorch" installs; their dependencies come along
+
+
+def _canonical(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def tested_versions(roots=TORCH_ROOTS) -> dict:
+    """``{name: version}`` of ``roots`` and everything they require, as installed in .venv
+    (``pip show``: the dependencies its environment markers select)."""
+    found, todo = {}, list(roots)
+    while todo:
+        name = todo.pop(0)
+        if _canonical(name) in found:
+            continue
+        out = subprocess.run([str(PY), "-m", "pip", "show", name], capture_output=True, text=True,
+                             check=True).stdout
+        fields = dict(line.split(": ", 1) for line in out.splitlines() if ": " in line)
+        found[_canonical(name)] = fields["Version"]
+        todo += [r.strip() for r in fields.get("Requires", "").split(",") if r.strip()]
+    return found
+
+
+def torch_requirements(wheels: str | None = None) -> int:
+    """Write ``TORCH_REQUIREMENTS``: one ``name==version`` line per package of
+    :func:`tested_versions` with the sha256 of its wheel, as ``pip download`` gets it for this
+    machine (the tested local build: ``torch==2.13.0+cpu``), and of every matching wheel in
+    ``wheels`` (other platforms' wheels, e.g. from ``pip download --platform win_amd64
+    --only-binary=:all: --no-deps``). The line pins the public version, the hashes pick the files."""
+    setup()
+    versions = tested_versions()
+    hashes: dict = {name: set() for name in versions}
+    tags: set = set()
+    with tempfile.TemporaryDirectory() as tmp:
+        _run([PY, "-m", "pip", "download", "--no-deps", "--only-binary=:all:", "-d", tmp,
+              *(f"{name}=={version}" for name, version in versions.items())])
+        for folder in [Path(tmp)] + ([Path(wheels)] if wheels else []):
+            for whl in sorted(folder.glob("*.whl")):
+                parts = whl.name[:-len(".whl")].split("-")
+                name, version = _canonical(parts[0]), parts[1]
+                if name in versions and version.split("+")[0] == versions[name].split("+")[0]:
+                    hashes[name].add(hashlib.sha256(whl.read_bytes()).hexdigest())
+                    tags.add(f"{parts[-3]}-{parts[-1].split('.')[-1]}")  # python, newest platform tag
+    missing = sorted(name for name, found in hashes.items() if not found)
+    if missing:
+        sys.exit(f"no wheel found for {', '.join(missing)}")
+    lines = ["# What the add-on's Install PyTorch button installs (pip install --require-hashes -r this file):",
+             "# torch, Pillow and their dependencies at the versions the project is tested with, each",
+             "# with the sha256 of its wheels. Made from .venv by `python3 build.py torch-requirements",
+             "# [--wheels DIR]` (DIR: more platforms' wheels); do not edit by hand.",
+             "# Wheels hashed: " + ", ".join(sorted(tags)), ""]
+    for name in sorted(versions):
+        pin = f"{name}=={versions[name].split('+')[0]}"
+        lines.append(" \\\n".join([pin, *(f"    --hash=sha256:{h}" for h in sorted(hashes[name]))]))
+    TORCH_REQUIREMENTS.write_text("\n".join(lines) + "\n")
+    print(f"wrote {TORCH_REQUIREMENTS} ({len(versions)} packages)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -137,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("test-bpy42", help="the add-on tests on Blender 4.2 LTS (bpy 4.2)", add_help=False)
     p = sub.add_parser("addon", help="build the Blender extension zip into dist/")
     p.add_argument("--wheels", help="folder of wheels to bundle for offline machines")
+    p = sub.add_parser("torch-requirements", help="write blender_addon/torch_requirements.txt (pinned, hashed)")
+    p.add_argument("--wheels", help="a folder of other platforms' wheels to hash as well")
     args, rest = parser.parse_known_args(argv)
     if args.command == "setup":
         setup(force=args.force)
@@ -151,6 +218,8 @@ def main(argv: list[str] | None = None) -> int:
         return test_bpy42(rest)
     if args.command == "addon":
         return addon(args.wheels)
+    if args.command == "torch-requirements":
+        return torch_requirements(args.wheels)
     return 2
 
 

@@ -53,18 +53,22 @@ def register():
 
 
 def _forget_modules() -> None:
-    """Drop this extension's modules and its library from ``sys.modules``, so that enabling it
+    """Drop this extension's modules (the package itself too) and its library from
+    ``sys.modules``, so that a disabled extension leaves nothing imported behind and enabling it
     again, or a newer zip installed in the same session, imports the new code (Python would
     otherwise keep the first ``ca2t_core`` it loaded). Only for the installed extension: in a
     source checkout the library is the repository's, shared with whatever else imported it."""
     if not __package__.startswith("bl_ext."):
         return
     core = sys.modules.get("ca2t_core")
-    if core is not None and ".local" not in (getattr(core, "__file__", "") or ""):
-        return  # a ca2t_core that Blender's wheels did not install: not ours to drop
+    ours = core is None or ".local" in (getattr(core, "__file__", "") or "")  # Blender's wheels put it there
     for name in list(sys.modules):
-        if name == "ca2t_core" or name.startswith("ca2t_core.") or name.startswith(__package__ + "."):
+        if name == __package__ or name.startswith(__package__ + ".") or \
+                (ours and (name == "ca2t_core" or name.startswith("ca2t_core."))):
             del sys.modules[name]
+    parent, _, leaf = __package__.rpartition(".")
+    if parent in sys.modules and getattr(sys.modules[parent], leaf, None) is not None:
+        delattr(sys.modules[parent], leaf)  # the import system's link from the repository package
 
 
 def unregister():
@@ -73,4 +77,5 @@ def unregister():
     properties.unregister_properties()
     _unregister_classes()
     operators._PREDICTORS.clear()
+    preferences.remove_dependency_paths()  # the extension's and the extra site-packages
     _forget_modules()

@@ -24,13 +24,14 @@ _PHASES = (("Looking in indexes", 0.05), ("Collecting", 0.1), ("Downloading", 0.
 _TAIL = 40  # output lines kept for the failure message
 
 
-def pip_commands(python: str, target: str, packages, index_url: str, extra_index_url: str) -> list:
+def pip_commands(python: str, target: str, requirements: str, index_url: str, extra_index_url: str) -> list:
     """The commands of an install: ``ensurepip`` (Blender's Python may have no pip), then
-    ``pip install --target`` of ``packages``."""
+    ``pip install --target`` of the ``requirements`` file in hash-checking mode: every package
+    pinned, every wheel checked against its sha256 there (``--require-hashes``), wheels only."""
     return [[python, "-m", "ensurepip"],
             [python, "-m", "pip", "install", "--upgrade", "--no-input", "--disable-pip-version-check",
              "--target", target, "--index-url", index_url, "--extra-index-url", extra_index_url,
-             *packages]]
+             "--require-hashes", "--only-binary=:all:", "-r", requirements]]
 
 
 class CommandRunner:

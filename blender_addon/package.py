@@ -3,13 +3,14 @@
 
     python3 build.py addon [--wheels DIR]        (or: python3 blender_addon/package.py ...)
 
-The zip holds one folder, ``ca2t_articulation/`` (Blender 4.2+ reads a manifest in a single
-top folder; an older Blender installs that folder as one add-on, which says it needs 4.2 instead
-of seven loose broken modules), with the add-on modules and ``blender_manifest.toml``, and the library as
-a wheel, ``wheels/ca2t_core-<version>+<content hash>-py3-none-any.whl`` (its modules and the
-shipped weights ``ca2t_core/weights/*``), listed in the manifest's ``wheels``: Blender installs it
-into its managed extension site-packages and removes it on uninstall, as the extension rules
-require (no add-on touches ``sys.path``). The content hash in the version makes a changed library
+The zip holds one folder, ``ca2t_articulation/`` (Blender 4.2+ reads a manifest in a single top
+folder; an older Blender installs that folder as one add-on, which says it needs 4.2 instead of
+seven loose broken modules), with the add-on modules, ``torch_requirements.txt`` and
+``blender_manifest.toml``, and the library as a wheel,
+``wheels/ca2t_core-<version>+<content hash>-py3-none-any.whl`` (its modules and the shipped weights
+``ca2t_core/weights/*``), listed in the manifest's ``wheels``: Blender installs it into its managed
+extension site-packages and removes it on uninstall, as the extension rules require (no add-on
+touches ``sys.path``). The content hash in the version makes a changed library
 a new wheel, so installing a newer zip replaces it. With ``--wheels DIR``, every ``.whl`` of DIR
 goes under ``wheels/`` too, so Blender installs them offline (e.g. ``pip download torch pillow
 --only-binary=:all: --python-version 3.11 -d DIR``).
@@ -34,6 +35,7 @@ ROOT = HERE.parent
 CORE = ROOT / "ca2t_core"
 SKIP_DIRS = {"__pycache__"}
 ADDON_SKIP = {"package.py"}
+ADDON_DATA = {"torch_requirements.txt"}  # what "Install PyTorch" installs, pinned and hashed
 # What of ca2t_core the extension needs: its Python modules and the shipped weights.
 CORE_SUFFIXES = {".py"}
 WEIGHT_SUFFIXES = {".pt", ".json"}
@@ -131,7 +133,8 @@ def build(out_dir: Path, wheels_dir: Path | None = None) -> Path:
     top = manifest["id"] + "/"
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr(top + "blender_manifest.toml", manifest_text([Path(core_name), *wheels]))
-        for src, rel in _files(HERE, lambda r: r.suffix == ".py" and r.name not in ADDON_SKIP):
+        for src, rel in _files(HERE, lambda r: (r.suffix == ".py" and r.name not in ADDON_SKIP)
+                               or r.name in ADDON_DATA):
             z.write(src, top + rel.as_posix())
         z.writestr(f"{top}wheels/{core_name}", core_bytes, zipfile.ZIP_STORED)
         for w in wheels:

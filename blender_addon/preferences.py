@@ -28,11 +28,29 @@ def user_site_packages(create: bool = False) -> str:
         return ""  # registered as a plain package (development, tests): no extension folder
 
 
+_ADDED_PATHS: list = []  # the sys.path entries this add-on put there, in order
+
+
 def add_dependency_paths(extra: str = "") -> None:
-    """Put the extension's site-packages and the user's extra folder on ``sys.path``."""
+    """Put the extension's site-packages and the user's extra folder on ``sys.path`` (each one
+    recorded, so that :func:`remove_dependency_paths` takes off exactly what was added)."""
     for path in (user_site_packages(), bpy.path.abspath(extra) if extra else ""):
         if path and os.path.isdir(path) and path not in sys.path:
             sys.path.append(path)
+            _ADDED_PATHS.append(path)
+    importlib.invalidate_caches()
+
+
+def remove_dependency_paths(keep=()) -> None:
+    """Take the entries :func:`add_dependency_paths` put on ``sys.path`` off again, but those in
+    ``keep`` (unregister; a changed Extra Site-Packages). Entries that were there before the
+    add-on stay. Modules already imported from them (torch) stay loaded: Python cannot unload
+    a compiled extension."""
+    for path in [p for p in _ADDED_PATHS if p not in keep]:
+        while path in sys.path:
+            sys.path.remove(path)
+        sys.path_importer_cache.pop(path, None)
+        _ADDED_PATHS.remove(path)
     importlib.invalidate_caches()
 
 
@@ -50,8 +68,11 @@ def torch_status() -> str:
 
 # Every module the add-on imports that Blender does not ship.
 DEPENDENCIES = ("torch", "PIL")
-# What "Install PyTorch" installs: the CPU build of the torch the project pins, and Pillow.
+# What "Install PyTorch" installs: the CPU build of the torch the project pins, and Pillow, with
+# their dependencies, each wheel checked against its sha256: TORCH_REQUIREMENTS (made from the
+# tested environment by `python3 build.py torch-requirements`) pins them all.
 PINNED = ("torch==2.13.0", "pillow==13.0.0")
+TORCH_REQUIREMENTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "torch_requirements.txt")
 TORCH_INDEX = "https://download.pytorch.org/whl/cpu"
 
 
@@ -86,6 +107,7 @@ def default_threads() -> int:
 
 
 def _paths_changed(self, context):
+    remove_dependency_paths(keep=(user_site_packages(),))  # the folder named before goes off
     add_dependency_paths(self.site_packages)
 
 
@@ -115,6 +137,7 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
         box = layout.box()
         box.label(text=torch_status(), icon="INFO")
         draw_install(box)
+        box.label(text=INSTALL_NOTE, icon="LOCKED")
         box.prop(self, "site_packages")
         layout.prop(self, "checkpoint")
         layout.prop(self, "device")
@@ -146,9 +169,14 @@ def online_access() -> bool:
     return bool(getattr(bpy.app, "online_access", True))
 
 
+INSTALL_NOTE = ("Installs torch 2.13.0 (CPU), Pillow 13.0.0 and their dependencies as pinned and "
+                "hash-checked in torch_requirements.txt")
+
+
 def install_commands(target: str) -> list:
     """The commands "Install PyTorch" runs (tests put a stand-in for pip here)."""
-    return installer.pip_commands(sys.executable, target, PINNED, TORCH_INDEX, "https://pypi.org/simple")
+    return installer.pip_commands(sys.executable, target, TORCH_REQUIREMENTS, TORCH_INDEX,
+                                  "https://pypi.org/simple")
 
 
 _INSTALL: dict = {"runner": None}  # the install running or last run in this session
@@ -160,7 +188,8 @@ def install_runner():
 
 
 def start_install(target: str):
-    """Start the install of ``PINNED`` into ``target`` in the background; returns its runner."""
+    """Start the install of ``TORCH_REQUIREMENTS`` into ``target`` in the background; returns its
+    runner."""
     runner = installer.CommandRunner(install_commands(target), weights=(1, 19), optional={0})
     _INSTALL["runner"] = runner
     _INSTALL["target"] = target
@@ -183,6 +212,10 @@ def finish_install(runner) -> tuple:
         return "INFO", f"PyTorch installed into {target}"
     if runner.state == "cancelled":
         return "WARNING", f"Installing PyTorch cancelled: {runner.message}; nothing more is installed"
+    if any("DO NOT MATCH THE HASHES" in line for line in runner.lines):
+        return "ERROR", ("Installing PyTorch failed: a downloaded wheel does not match its sha256 in "
+                         "torch_requirements.txt (another platform's wheel, or a changed file); nothing "
+                         "was installed. Set 'Extra Site-Packages' to an environment with torch instead")
     return "ERROR", (f"Installing PyTorch failed ({runner.message}). Check the internet connection, "
                      "or set 'Extra Site-Packages' to an environment with torch")
 
@@ -195,8 +228,8 @@ def _tag_redraw(context) -> None:
 
 
 class WM_OT_ca2t_install_torch(bpy.types.Operator):
-    """Install PyTorch (CPU) and Pillow into this extension's own folder with pip, in the
-    background (needs the internet)"""
+    """Install PyTorch (CPU) and Pillow, pinned and hash-checked, into this extension's own
+    folder with pip, in the background (needs the internet)"""
 
     bl_idname = "wm.ca2t_install_torch"
     bl_label = "Install PyTorch"
@@ -283,7 +316,10 @@ class WM_OT_ca2t_install_cancel(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         runner = install_runner()
-        return runner is not None and runner.running
+        if runner is None or not runner.running:
+            cls.poll_message_set("No install is running")
+            return False
+        return True
 
     def execute(self, context):
         if not stop_install():

@@ -121,7 +121,7 @@ def test_online_access_off_still_refuses(install, monkeypatch):
     assert ensurepip[1:] == ["-m", "ensurepip"]
     assert pip[pip.index("--target") + 1] == "/target"
     assert pip[pip.index("--index-url") + 1] == install.prefs.TORCH_INDEX
-    assert pip[-2:] == list(install.prefs.PINNED)
+    assert pip[-2:] == ["-r", install.prefs.TORCH_REQUIREMENTS]   # which pins PINNED (below)
 
 
 class _Layout:
@@ -157,3 +157,74 @@ def test_panel_shows_progress_and_cancel_then_the_outcome(install):
     install.prefs.draw_install(_Layout(calls))
     assert calls[0] == ("operator", "wm.ca2t_install_torch")
     assert calls[1][0] == "label" and "cancelled" in calls[1][1] and calls[1][2] == "CANCEL"
+
+
+def _requirements(path):
+    """``{name: (version, [sha256, ...])}`` of a hash-checking requirements file; every line
+    that is not a comment must pin ``==`` and give at least one sha256."""
+    import re
+    text = open(path).read().replace("\\\n", " ")
+    out = {}
+    for line in text.splitlines():
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        m = re.fullmatch(r"([A-Za-z0-9._-]+)==([^\s]+)((?:\s+--hash=sha256:[0-9a-f]{64})+)", line)
+        assert m, f"not pinned with == and --hash: {line!r}"
+        out[m.group(1).lower()] = (m.group(2), re.findall(r"sha256:([0-9a-f]{64})", m.group(3)))
+    return out
+
+
+def test_install_is_pinned_and_hash_checked_from_the_tested_environment(tmp_path):
+    """pip runs in hash-checking mode on the file the extension ships: torch, Pillow and all of
+    torch's dependencies, each at the version installed here and with a sha256; the
+    preferences say so."""
+    import re
+    import zipfile
+    from importlib import metadata
+
+    from blender_addon import preferences
+    _, pip = preferences.install_commands("/target")
+    assert "--require-hashes" in pip and "--only-binary=:all:" in pip
+    assert pip[pip.index("-r") + 1] == preferences.TORCH_REQUIREMENTS
+    assert preferences.TORCH_REQUIREMENTS == str(S.ROOT / "blender_addon" / "torch_requirements.txt")
+    pinned = _requirements(preferences.TORCH_REQUIREMENTS)
+    for spec in preferences.PINNED:
+        name, version = spec.split("==")
+        assert pinned[name][0] == version
+    # Every dependency torch has in the tested environment (the site-packages torch comes from;
+    # .venv-bpy42 has a setuptools of its own first on its path), at the version installed there.
+    site = str(metadata.distribution("torch").locate_file(""))
+    todo, seen = ["torch", "pillow"], set()
+    while todo:
+        name = re.sub(r"[-_.]+", "-", todo.pop()).lower()
+        if name in seen:
+            continue
+        seen.add(name)
+        dist = next(iter(metadata.distributions(name=name, path=[site])))
+        assert pinned[name][0] == dist.version.split("+")[0], name
+        for req in dist.requires or []:
+            if "extra ==" not in req:
+                todo.append(re.match(r"[A-Za-z0-9._-]+", req).group(0))
+    assert set(pinned) == seen, "the file pins exactly torch, Pillow and their dependencies"
+    # The extension zip carries the file next to the preferences module that names it.
+    import subprocess
+    subprocess.run([sys.executable, str(S.ROOT / "blender_addon" / "package.py"), "--out", str(tmp_path)],
+                   check=True, capture_output=True)
+    (zip_path,) = tmp_path.glob("*.zip")
+    with zipfile.ZipFile(zip_path) as z:
+        shipped = z.read("ca2t_articulation/torch_requirements.txt").decode()
+    assert shipped == open(preferences.TORCH_REQUIREMENTS).read()
+    assert "hash-checked in torch_requirements.txt" in preferences.INSTALL_NOTE
+
+
+def test_a_wheel_that_does_not_match_its_hash_is_reported_as_such(install, tmp_path, monkeypatch):
+    script = tmp_path / "mismatch.py"
+    script.write_text("import sys\nprint('ERROR: THESE PACKAGES DO NOT MATCH THE HASHES FROM THE REQUIREMENTS "
+                      "FILE.')\nprint('    Got 0000')\nsys.exit(1)\n")
+    monkeypatch.setattr(install.prefs, "install_commands", lambda t: [  # ensurepip's place, then pip
+        [sys.executable, "-c", "pass"], [sys.executable, str(script)]])
+    runner = install.prefs.start_install("unused")
+    runner.wait(30)
+    level, message = install.prefs.finish_install(runner)
+    assert level == "ERROR" and "does not match its sha256 in torch_requirements.txt" in message
