@@ -444,7 +444,7 @@ def store_result(body, part, arrow, original, hidden: list, split: SplitPlan, pr
         result.axis = motion.axis
         result.pivot = split.pivot
         result.magnitude = motion.magnitude
-        result.azimuth, result.elevation, result.inplane = pose.azimuth, pose.elevation, pose.inplane
+        result.azimuth, result.elevation, result.inplane = records.pose_angles(pose)
         result.fov, result.cam_distance = pose.fov, pose.distance
         result.norm_center = prediction.normalization.center
         result.norm_scale = prediction.normalization.scale
@@ -757,44 +757,53 @@ def resplit(context, body, moving) -> bpy.types.Object:
 
 def predicted_camera_matrix(body) -> np.ndarray:
     """(4, 4) world matrix of the predicted camera stored on ``body``."""
-    from ca2t_core.geometry.camera import CameraPose
     from ca2t_core.geometry.frame import Normalization
     r = body.ca2t
-    pose = CameraPose(r.azimuth, r.elevation, r.inplane, r.fov, r.cam_distance)
-    return plan.camera_matrix_world(pose, Normalization(tuple(r.norm_center), r.norm_scale))
+    return plan.camera_matrix_world(records.stored_pose(r), Normalization(tuple(r.norm_center), r.norm_scale))
 
 
 def match_camera(context, body) -> bpy.types.Object:
     """A camera at the predicted pose and FOV, the reference image as its background; made the
-    scene camera. Reuses the body's camera when it has one."""
-    from ca2t_core.geometry.camera import CameraPose
+    scene camera. Reuses the body's camera when it has one.
+
+    The render size stays the user's: the photo is fitted into the camera frame (``FIT``) and the
+    camera's sensor fit and lens put the predicted field of view (the padded square's, so the
+    photo's longer side) on the photo as FIT draws it (``photo_camera``), for wide, tall and
+    square photos alike. Match Camera again after changing the render size."""
+    from . import photo_camera
     r = body.ca2t
     cam = r.camera
     if cam is None or cam.type != "CAMERA":
         cam = bpy.data.objects.new(body.name + "_camera", bpy.data.cameras.new(body.name + "_camera"))
         _link_like(cam, body)
         r.camera = cam
-    pose = CameraPose(r.azimuth, r.elevation, r.inplane, r.fov, r.cam_distance)
+    pose = records.stored_pose(r)
     cam.matrix_world = _matrix(predicted_camera_matrix(body))
     data = cam.data
-    data.sensor_fit = "VERTICAL"
-    data.lens = pose.lens_mm(data.sensor_height)
+    data.shift_x = data.shift_y = 0.0
     data.clip_start = 0.01 / max(r.norm_scale, 1e-9)
     data.clip_end = 100.0 / max(r.norm_scale, 1e-9)
     scene = context.scene
     scene.camera = cam
     path = bpy.path.abspath(r.image_path or scene.ca2t.image_path)
+    image = None
     if path:
         try:
             image = bpy.data.images.load(path, check_existing=True)
         except RuntimeError:
             image = None
-        if image is not None:
-            data.show_background_images = True
-            bg = data.background_images[0] if len(data.background_images) else data.background_images.new()
-            bg.image = image
-            bg.alpha = 0.6
-            bg.display_depth = "FRONT"
-            # The scene's render size stays the user's; the photo is fitted into the camera frame.
-            bg.frame_method = "FIT"
+    size = photo_camera.photo_size(path) if path else None
+    if size is None and image is not None and min(image.size) > 0:
+        size = tuple(image.size)
+    render = scene.render
+    frame = (render.resolution_x * render.pixel_aspect_x, render.resolution_y * render.pixel_aspect_y)
+    data.sensor_fit, data.lens = photo_camera.sensor_and_lens(pose.fov, size or (1, 1), frame,
+                                                              data.sensor_width, data.sensor_height)
+    if image is not None:
+        data.show_background_images = True
+        bg = data.background_images[0] if len(data.background_images) else data.background_images.new()
+        bg.image = image
+        bg.alpha = 0.6
+        bg.display_depth = "FRONT"
+        bg.frame_method = "FIT"  # the camera above is made for the photo as FIT places it
     return cam

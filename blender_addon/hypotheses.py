@@ -100,7 +100,7 @@ def use_hypothesis(context, body, index: int) -> dict:
     with records.suspended_updates():
         r.prediction_json = json.dumps(d)
         r.motion_type, r.axis, r.magnitude, r.pivot = motion.type, motion.axis, motion.magnitude, motion.origin
-        r.azimuth, r.elevation, r.inplane = pose.azimuth, pose.elevation, pose.inplane
+        r.azimuth, r.elevation, r.inplane = records.pose_angles(pose)
         r.fov, r.cam_distance = pose.fov, pose.distance
     if not np.array_equal(parts, _split(body)):
         apply.resplit(context, body, parts)  # splits again with this motion and pivot rule

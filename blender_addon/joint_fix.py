@@ -25,6 +25,7 @@ from ca2t_core.errors import CA2TError, InputError
 from ca2t_core.geometry.motion import MotionParams
 
 from . import apply, joints, records
+from .operators import RESULT_NEEDED
 
 EDGE_SAMPLES = 4000  # surface samples of the body for the penetration test (the part gets a quarter)
 BODY_VERTICES = 20000  # at most about this many of the body's vertices join them
@@ -83,6 +84,7 @@ class _FixOperator:
     @classmethod
     def poll(cls, context):
         if apply.result_body(context.active_object) is None:
+            cls.poll_message_set(RESULT_NEEDED)
             return False
         if cls.needs_object_mode and context.mode != "OBJECT":
             cls.poll_message_set("Switch to Object Mode first")
@@ -270,7 +272,8 @@ def draw_buttons(layout, r) -> None:
     col.operator("object.ca2t_snap_edge", icon="SNAP_EDGE")
     col.operator("object.ca2t_pivot_to_vertex", icon="SNAP_VERTEX")
     other = "Prismatic" if r.motion_type == "revolute" else "Revolute"
-    col.operator("object.ca2t_switch_type", text=f"Make {other}", icon="CON_PIVOT")
+    icon = "CON_TRANSLIKE" if other == "Prismatic" else "CON_ROTLIKE"  # not Transfer's CON_PIVOT
+    col.operator("object.ca2t_switch_type", text=f"Make {other}", icon=icon)
 
 
 classes = (OBJECT_OT_ca2t_snap_axis, OBJECT_OT_ca2t_snap_edge, OBJECT_OT_ca2t_pivot_to_vertex,

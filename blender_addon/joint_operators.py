@@ -1,7 +1,9 @@
 """Operators for bodies with several joints, and the MJCF export.
 
 ``object.ca2t_add_joint`` (Add Joint from Photo) predicts one more joint from another photo of
-the same object and splits its part off the body (``joints.add_joint``); ``object.ca2t_select_joint``
+the same object and splits its part off the body (``joints``: prepare, predict, finish); from the
+UI the network runs in a worker thread as for Transfer (``operators.PredictionInBackground``:
+progress, Esc cancels), from scripts and in background mode synchronously. ``object.ca2t_select_joint``
 makes a listed joint the one the panel edits; ``export_scene.ca2t_mjcf`` writes every joint as an
 MJCF folder. Each is one undo step; errors are reported, never raised into the UI.
 """
@@ -11,7 +13,18 @@ from bpy.props import IntProperty, StringProperty
 from ca2t_core.errors import CA2TError, InputError
 
 from . import apply, export, joints
-from .operators import _ResultOperator, get_predictor
+from .operators import (
+    RESULT_NEEDED,
+    _ResultOperator,
+    background_modal,
+    end_in_background,
+    get_predictor,
+    load_predictor,
+    predictor_key,
+    report_failure,
+    running_poll,
+    start_in_background,
+)
 
 
 class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
@@ -25,19 +38,46 @@ class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
     image: StringProperty(name="Image", subtype="FILE_PATH",
                           description="Photo with the new part moved; empty uses the panel's image")
 
-    def execute(self, context):
+    _thread = None
+    _timer = None
+    _inputs = None
+
+    @classmethod
+    def poll(cls, context):
+        if not running_poll(cls):
+            return False
+        if apply.result_body(context.active_object) is None:
+            cls.poll_message_set(RESULT_NEEDED)
+            return False
         if context.mode != "OBJECT":
-            self.report({"ERROR"}, "switch to Object Mode first")
-            return {"CANCELLED"}
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        return True
+
+    # -- shared steps: prepare (bpy), predict (no bpy), finish (bpy) ---------------------------
+    def _prepare(self, context):
+        """(body, photo array, photo path); the body read for the network in ``self._inputs``
+        (``joints.prepare_joint``: its ``arrays`` are all the worker gets)."""
+        if context.mode != "OBJECT":
+            raise InputError("switch to Object Mode first")
         body = self.body(context)
         path = self.image or context.scene.ca2t.image_path
-        try:
-            image = apply.load_image_array(path)
-            predictor = get_predictor(context)
-            part = joints.add_joint(context, body, image, path, predictor, context.scene.ca2t.seed)
-        except (CA2TError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        image = apply.load_image_array(path)
+        self._inputs = joints.prepare_joint(context, body)
+        return body, image, path
+
+    def _discard(self):
+        inputs, self._inputs = self._inputs, None
+        if inputs is not None:
+            joints.discard(inputs)
+
+    def _fail(self, exc):
+        self._discard()
+        return report_failure(self, exc, "Add Joint")
+
+    def _finish(self, context, body, prediction, path):
+        part = joints.finish_joint(context, body, self._inputs, prediction, path)
+        self._inputs = None  # the split used the baked mesh
         for obj in context.selected_objects:
             obj.select_set(False)
         part.select_set(True)
@@ -46,7 +86,46 @@ class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
         r = body.ca2t
         self.report({"INFO"}, f"joint {len(r.joints)}: {r.motion_type} part '{part.name}' "
                               f"({len(part.data.polygons)} faces)")
+
+    # -- synchronous path (scripts, headless) ---------------------------------------------------
+    def execute(self, context):
+        try:
+            body, image, path = self._prepare(context)
+            predictor = get_predictor(context)
+            prediction = joints.predict_joint(predictor, image, self._inputs.arrays, context.scene.ca2t.seed)
+            self._finish(context, body, prediction, path)
+        except Exception as exc:  # noqa: BLE001 - every failure is reported, never a traceback
+            return self._fail(exc)
         return {"FINISHED"}
+
+    # -- interactive path: the network in a worker thread, as for Transfer ---------------------
+    def invoke(self, context, event):
+        if context.window is None:  # no event loop (background mode): nothing to keep responsive
+            return self.execute(context)
+        try:
+            key = predictor_key(context)
+            body, image, path = self._prepare(context)
+        except (CA2TError, ValueError) as exc:
+            return self._fail(exc)
+        self._state = body, path
+        arrays, seed = self._inputs.arrays, context.scene.ca2t.seed
+
+        def work():  # no bpy in here: the arrays, the photo and the preferences' key only
+            return joints.predict_joint(load_predictor(*key), image, arrays, seed)
+
+        return start_in_background(self, context, body, work)
+
+    def modal(self, context, event):
+        body, path = self._state
+        return background_modal(self, context, event, "joint prediction",
+                                complete=lambda prediction: self._finish(context, body, prediction, path),
+                                fail=self._fail, discard=self._discard)
+
+    def cancel(self, context):
+        """Blender ends the run (another file loaded, the window closed)."""
+        if self._timer is not None:
+            end_in_background(self, context)
+            self._discard()
 
 
 class OBJECT_OT_ca2t_select_joint(_ResultOperator, bpy.types.Operator):

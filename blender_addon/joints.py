@@ -9,7 +9,9 @@ swaps another record in. Each joint's part is its own object with its own action
 
 Add Joint from Photo predicts on the whole object at rest (the body plus the earlier parts, put
 back at rest), with each earlier part one candidate that is never chosen, and splits the new part
-off the body.
+off the body, in three steps: :func:`prepare_joint` (bpy: reads the meshes into arrays),
+:func:`predict_joint` (no bpy: the network, in the operator's worker thread from the UI) and
+:func:`finish_joint` (bpy: the split); :func:`add_joint` runs them in a row.
 """
 from __future__ import annotations
 
@@ -75,12 +77,37 @@ def _triangles_of(mesh) -> np.ndarray:
     return tris.reshape(-1, 3).astype(np.int64)
 
 
-def add_joint(context, body, image, image_path: str, predictor, seed: int = 0):
-    """Predict one more joint of ``body`` from ``image`` (H, W, 3) uint8 and split its part off.
+@dataclasses.dataclass(frozen=True)
+class JointArrays:
+    """What the network reads for one more joint, as plain arrays (no bpy: the interactive Add
+    Joint hands them to its worker thread). ``vertices`` (V, 3) float64 world, ``triangles``
+    (T, 3) int64 of the body at rest followed by every earlier part at rest, ``face_parts`` (T,)
+    int64 candidate part of each triangle: the body's own candidates ``0 .. n_body - 1``, then
+    one per earlier part; ``n_body_triangles``: the body's triangles come first."""
 
-    The network sees the body and every earlier part at rest; each earlier part is one candidate
-    that is excluded from moving, so the new part comes from the body's faces only. Returns the
-    new part object."""
+    vertices: np.ndarray
+    triangles: np.ndarray
+    face_parts: np.ndarray
+    n_body: int
+    n_body_triangles: int
+
+
+@dataclasses.dataclass
+class JointInput:
+    """:func:`prepare_joint`'s reading of the body: the baked ``source`` (a new mesh datablock,
+    removed by :func:`discard` when the joint is not made), the ``arrays`` for the network and
+    what the body held then (``n_joints``, ``n_polygons``), so that :func:`finish_joint` refuses
+    a body changed meanwhile."""
+
+    source: apply.SourceMesh
+    arrays: JointArrays
+    n_joints: int
+    n_polygons: int
+
+
+def prepare_joint(context, body) -> JointInput:
+    """Step 1 of :func:`add_joint` (bpy, main thread): read the body and its earlier parts at
+    rest. Raises ``InputError`` (leaving nothing behind) when the body cannot take a joint."""
     from ca2t_core.geometry.pseudo_parts import pseudo_parts
 
     r = body.ca2t
@@ -104,24 +131,50 @@ def add_joint(context, body, image, image_path: str, predictor, seed: int = 0):
             triangles.append(t + offset)
             face_parts.append(np.full(len(t), n_body + k, np.int64))
             offset += len(v)
-        prediction = predictor.predict(image, np.concatenate(vertices), np.concatenate(triangles),
-                                       face_parts=np.concatenate(face_parts), seed=seed)
-        n_tri = len(source.triangles)
-        # Earlier parts never move again: the choice is made among the body's own candidates.
-        moving = plan.select_moving_parts(prediction.moving_parts[:n_body],
-                                          prediction.part_probabilities[:n_body])
-        prediction = dataclasses.replace(
-            prediction, moving_parts=moving, face_parts=prediction.face_parts[:n_tri],
-            part_probabilities=prediction.part_probabilities[:n_body],
-            part_movable_share=prediction.part_movable_share[:n_body],
-            point_probabilities=None)
+        arrays = JointArrays(np.concatenate(vertices), np.concatenate(triangles),
+                             np.concatenate(face_parts).astype(np.int64), n_body, len(source.triangles))
     except BaseException:
         bpy.data.meshes.remove(source.mesh)
         raise
+    return JointInput(source, arrays, len(r.joints), len(body.data.polygons))
+
+
+def predict_joint(predictor, image, arrays: JointArrays, seed: int = 0):
+    """Step 2 (no bpy: runs in the worker thread): the network on ``arrays`` and ``image``
+    (S, S, 3) uint8; returns the ``Prediction`` on the body's own triangles, its moving parts
+    chosen among the body's candidates only (earlier parts never move again)."""
+    n_body, n_tri = arrays.n_body, arrays.n_body_triangles
+    prediction = predictor.predict(image, arrays.vertices, arrays.triangles, face_parts=arrays.face_parts,
+                                   seed=seed)
+    moving = plan.select_moving_parts(prediction.moving_parts[:n_body], prediction.part_probabilities[:n_body])
+    return dataclasses.replace(
+        prediction, moving_parts=moving, face_parts=prediction.face_parts[:n_tri],
+        part_probabilities=prediction.part_probabilities[:n_body],
+        part_movable_share=prediction.part_movable_share[:n_body],
+        point_probabilities=None)
+
+
+def discard(inputs: JointInput) -> None:
+    """Remove the baked mesh of a joint that is not made (failed, cancelled)."""
+    try:
+        if inputs.source.mesh.users == 0:
+            bpy.data.meshes.remove(inputs.source.mesh)
+    except ReferenceError:
+        pass  # already gone (the split used it, or undo rebuilt the file)
+
+
+def finish_joint(context, body, inputs: JointInput, prediction, image_path: str):
+    """Step 3 (bpy, main thread): split the predicted part off ``body``; returns the part.
+    Refuses (``InputError``, nothing changed) when the body changed since :func:`prepare_joint`."""
+    r = body.ca2t
+    if r.role != "BODY" or r.part is None or len(r.joints) != inputs.n_joints \
+            or len(body.data.polygons) != inputs.n_polygons:
+        raise InputError(f"'{body.name}' changed while Add Joint ran (reverted, transferred again or "
+                         "edited); nothing was added: run Add Joint from Photo again")
     # apply_prediction treats the body's current mesh as the original; the first one stays.
     original, hidden = r.original_mesh, r.hidden_modifiers
     before = body.data
-    part = apply.apply_prediction(context, body, source, prediction, image_path)
+    part = apply.apply_prediction(context, body, inputs.source, prediction, image_path)
     with suspended_updates():
         r.original_mesh, r.hidden_modifiers = original, hidden
     if before is not original:
@@ -135,3 +188,19 @@ def add_joint(context, body, image, image_path: str, predictor, seed: int = 0):
     apply.rekey(body, context.scene)  # the action is named after the renamed part
     store_active(body)
     return part
+
+
+def add_joint(context, body, image, image_path: str, predictor, seed: int = 0):
+    """Predict one more joint of ``body`` from ``image`` (S, S, 3) uint8 and split its part off
+    (the three steps in a row: scripts, background mode).
+
+    The network sees the body and every earlier part at rest; each earlier part is one candidate
+    that is excluded from moving, so the new part comes from the body's faces only. Returns the
+    new part object."""
+    inputs = prepare_joint(context, body)
+    try:
+        prediction = predict_joint(predictor, image, inputs.arrays, seed)
+        return finish_joint(context, body, inputs, prediction, image_path)
+    except BaseException:
+        discard(inputs)
+        raise

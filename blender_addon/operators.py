@@ -4,7 +4,8 @@ camera, export.
 ``object.ca2t_transfer`` is one undoable step. Run from a script (``EXEC_DEFAULT``, the headless
 ``ca2t transfer``) it predicts and applies synchronously; run from the UI (``INVOKE_DEFAULT``) the
 network runs in a worker thread while a modal timer keeps Blender responsive, shows progress and
-lets Esc cancel. Both paths share ``_prepare`` and ``_finish``.
+lets Esc cancel (``start_in_background`` / ``background_modal``, which Add Joint from Photo
+shares). Both paths share ``_prepare`` and ``_finish``.
 
 The predictor (torch model) is loaded once per (checkpoint, device, points, threshold) and kept.
 """
@@ -96,6 +97,104 @@ def _candidate_objects(context):
     return active, selected
 
 
+# ---- the network in a worker thread (Transfer, Add Joint from Photo) ---------------------------
+# From the UI the prediction runs in a worker thread that gets only arrays and the predictor's key
+# (no bpy in it), while a modal timer keeps Blender responsive and shows progress; Esc cancels,
+# and a body deleted (or the step undone) meanwhile ends the run with a message. One such run at
+# a time: ``_RUNNING`` greys out both operators while it goes. The operator keeps ``_thread``,
+# ``_timer``, ``_ticks``, ``_body`` and ``_outcome`` (the worker's ``value`` or ``error``).
+
+
+def running_poll(cls) -> bool:
+    """False, with the poll message set, while a prediction runs in the background."""
+    if _RUNNING:
+        cls.poll_message_set("A prediction is running: wait for it, or press Esc to cancel it")
+        return False
+    return True
+
+
+def start_in_background(op, context, body, work) -> set:
+    """Start ``work()`` (no bpy) in a worker thread and ``op``'s modal timer; ``body`` is the
+    object the result goes on. Returns ``{'RUNNING_MODAL'}``."""
+    op._body, op._outcome = body, {}
+
+    def run():
+        try:
+            op._outcome["value"] = work()
+        except Exception as exc:  # reported in the main thread
+            op._outcome["error"] = exc
+
+    op._thread = threading.Thread(target=run, daemon=True)
+    op._thread.start()
+    wm = context.window_manager
+    op._timer = wm.event_timer_add(0.1, window=context.window)
+    op._ticks = 0
+    wm.progress_begin(0, 100)
+    wm.modal_handler_add(op)
+    context.workspace.status_text_set("CA2T: predicting the articulation... (Esc to cancel)")
+    _RUNNING.append(op)  # Transfer and Add Joint are greyed out until this run ends
+    return {"RUNNING_MODAL"}
+
+
+def end_in_background(op, context) -> None:
+    """The run is over: not running any more, timer removed, progress and status ended."""
+    if op in _RUNNING:
+        _RUNNING.remove(op)
+    wm = context.window_manager
+    if op._timer is not None:
+        wm.event_timer_remove(op._timer)
+        op._timer = None
+    wm.progress_end()
+    if context.workspace is not None:
+        context.workspace.status_text_set(None)
+
+
+def background_modal(op, context, event, what: str, complete, fail, discard) -> set:
+    """One modal event of a run started with :func:`start_in_background`. ``what`` names the run
+    in messages ("transfer"); ``complete(value)`` applies the worker's result (main thread),
+    ``fail(exc)`` reports a failure, drops what was prepared and returns ``{'CANCELLED'}``,
+    ``discard()`` only drops it."""
+    if event.type == "ESC":
+        end_in_background(op, context)  # the thread finishes on its own; its result is dropped
+        return fail(InputError(f"{what} cancelled"))
+    if event.type != "TIMER":
+        return {"PASS_THROUGH"}
+    op._ticks += 1
+    context.window_manager.progress_update(min(95, op._ticks))
+    body = op._body
+    if not (apply._alive(body) and body.name in context.scene.objects):
+        # The body was deleted, or the step undone (undo rebuilds every datablock).
+        end_in_background(op, context)
+        discard()
+        op.report({"ERROR"}, f"the object went away while the {what} ran (deleted or undone); "
+                             "nothing was changed")
+        return {"CANCELLED"}
+    if op._thread.is_alive():
+        return {"RUNNING_MODAL"}
+    end_in_background(op, context)
+    if "error" in op._outcome:
+        # A user error keeps its message; anything else is a bug, reported as one with its
+        # traceback in the console (not as a weights problem: a fault in refinement is not
+        # cured by replacing good weights).
+        return fail(op._outcome["error"])
+    try:
+        complete(op._outcome["value"])
+    except Exception as exc:  # noqa: BLE001 - every failure is reported, never a traceback
+        return fail(exc)
+    return {"FINISHED"}
+
+
+def report_failure(op, exc, what: str) -> set:
+    """Report ``exc``: a user error (``CA2TError``, ``ValueError``) with its message, anything
+    else as a bug of CA2T, its traceback in the console. Returns ``{'CANCELLED'}``."""
+    if not isinstance(exc, (CA2TError, ValueError)):
+        # the worker thread's exception carries its own traceback
+        traceback.print_exception(type(exc), exc, exc.__traceback__)
+        exc = f"{what} failed, a bug in CA2T ({type(exc).__name__}: {exc}); the console has the details"
+    op.report({"ERROR"}, str(exc))
+    return {"CANCELLED"}
+
+
 class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
     """Predict from the reference image how a part of the mesh moves, split it off, put its
     pivot on the hinge and keyframe the motion"""
@@ -113,8 +212,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        if _RUNNING:
-            cls.poll_message_set("A transfer is running: wait for it, or press Esc to cancel it")
+        if not running_poll(cls):
             return False
         if context.mode != "OBJECT":
             cls.poll_message_set("Switch to Object Mode first")
@@ -168,19 +266,17 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         self.report({"INFO"}, f"{r.motion_type} part '{part.name}' ({len(part.data.polygons)} "
                               f"faces), magnitude {r.magnitude:.3f} {unit}")
 
-    def _fail(self, exc, source=None):
+    @staticmethod
+    def _discard(source) -> None:
         try:
             if source is not None and source.mesh.users == 0:
                 bpy.data.meshes.remove(source.mesh)  # the baked copy, if the split did not use it
         except ReferenceError:
             pass  # already consumed by the split
-        if not isinstance(exc, (CA2TError, ValueError)):
-            # a bug, not a user error: keep the details in the console (the worker thread's
-            # exception carries its own traceback)
-            traceback.print_exception(type(exc), exc, exc.__traceback__)
-            exc = f"Transfer failed, a bug in CA2T ({type(exc).__name__}: {exc}); the console has the details"
-        self.report({"ERROR"}, str(exc))
-        return {"CANCELLED"}
+
+    def _fail(self, exc, source=None):
+        self._discard(source)
+        return report_failure(self, exc, "Transfer")
 
     # -- synchronous path (scripts, headless) ---------------------------------------------------
     def execute(self, context):
@@ -209,63 +305,30 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         except (CA2TError, ValueError) as exc:
             return self._fail(exc)
         body, source, image, path, key = self._state
-        self._result = {}
         seed, refine = context.scene.ca2t.seed, context.scene.ca2t.refine
 
         def work():  # no bpy in here: the arrays and the preferences were read in the main thread
-            try:
-                predictor = load_predictor(*key)  # torch and the weights load here, off the UI
-                self._result["prediction"] = self._predict(predictor, image, source, seed, refine)
-            except Exception as exc:  # reported in the main thread
-                self._result["error"] = exc
+            predictor = load_predictor(*key)  # torch and the weights load here, off the UI
+            return self._predict(predictor, image, source, seed, refine)
 
-        self._thread = threading.Thread(target=work, daemon=True)
-        self._thread.start()
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        self._ticks = 0
-        wm.progress_begin(0, 100)
-        wm.modal_handler_add(self)
-        context.workspace.status_text_set("CA2T: predicting the articulation... (Esc to cancel)")
-        _RUNNING.append(self)  # Transfer is greyed out until this run ends
-        return {"RUNNING_MODAL"}
-
-    def _end_modal(self, context):
-        if self in _RUNNING:
-            _RUNNING.remove(self)
-        wm = context.window_manager
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
+        return start_in_background(self, context, body, work)
 
     def modal(self, context, event):
-        body, source, image, path, predictor = self._state
-        if event.type == "ESC":
-            self._end_modal(context)  # the thread finishes on its own; its result is dropped
-            return self._fail(InputError("transfer cancelled"), source)
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        self._ticks += 1
-        context.window_manager.progress_update(min(95, self._ticks))
-        if not (apply._alive(body) and body.name in context.scene.objects):
-            # The body was deleted, or the step undone (undo rebuilds every datablock).
-            self._end_modal(context)
-            self.report({"ERROR"}, "the object went away while the transfer ran (deleted or "
-                                   "undone); nothing was changed")
-            return {"CANCELLED"}
-        if self._thread.is_alive():
-            return {"RUNNING_MODAL"}
-        self._end_modal(context)
-        if "error" in self._result:
-            # A user error keeps its message; anything else is a bug, reported as one with its
-            # traceback in the console (not as a weights problem: a fault in refinement is not
-            # cured by replacing good weights).
-            return self._fail(self._result["error"], source)
-        try:
-            self._finish(context, body, source, self._result["prediction"], path)
-        except Exception as exc:  # noqa: BLE001 - every failure is reported, never a traceback
-            return self._fail(exc, source)
-        return {"FINISHED"}
+        body, source, image, path, key = self._state
+        return background_modal(self, context, event, "transfer",
+                                complete=lambda prediction: self._finish(context, body, source, prediction, path),
+                                fail=lambda exc: self._fail(exc, source), discard=lambda: self._discard(source))
+
+    def cancel(self, context):
+        """Blender ends the run (another file loaded, the window closed): Transfer is not left
+        greyed out."""
+        if self in _RUNNING:
+            end_in_background(self, context)
+
+
+# Why an operator on a result is greyed out when the active object holds none.
+RESULT_NEEDED = ("Make a transferred object active (its body, part or axis arrow): run Transfer "
+                 "Articulation first")
 
 
 class _ResultOperator:
@@ -273,7 +336,10 @@ class _ResultOperator:
 
     @classmethod
     def poll(cls, context):
-        return apply.result_body(context.active_object) is not None
+        if apply.result_body(context.active_object) is None:
+            cls.poll_message_set(RESULT_NEEDED)
+            return False
+        return True
 
     def body(self, context):
         return apply.result_body(context.active_object)
@@ -418,10 +484,19 @@ class OBJECT_OT_ca2t_match_camera(_ResultOperator, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        cam = apply.match_camera(context, self.body(context))
+        from . import photo_camera
+        body = self.body(context)
+        cam = apply.match_camera(context, body)
         for area in (context.screen.areas if context.screen else []):
             if area.type == "VIEW_3D":
                 area.spaces.active.region_3d.view_perspective = "CAMERA"
+        path = bpy.path.abspath(body.ca2t.image_path or context.scene.ca2t.image_path)
+        if path and photo_camera.exif_orientation(path) != 1:
+            self.report({"WARNING"}, f"camera '{cam.name}' matches the predicted view of the upright "
+                                     "photo, but Blender draws the background as the file stores it "
+                                     "(its EXIF orientation ignored): save the photo upright to see it "
+                                     "over the object")
+            return {"FINISHED"}
         self.report({"INFO"}, f"camera '{cam.name}' matches the predicted view")
         return {"FINISHED"}
 

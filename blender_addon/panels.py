@@ -23,7 +23,9 @@ class _ResultPanel(_Panel):
 
 
 class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
-    bl_label = "Transfer Articulation"
+    """The inputs of a transfer and its button (the title is not the button's text)."""
+
+    bl_label = "Photo Transfer"
 
     def draw(self, context):
         layout = self.layout
@@ -54,13 +56,32 @@ class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
         row = col.row(align=True)
         row.prop(s, "extrapolate")
         row.prop(s, "loop", toggle=True)
-        col.prop(s, "seed")
         col.prop(s, "refine")
         col.separator()
         label = "Transfer Again" if body is not None else "Transfer Articulation"
         col.operator("object.ca2t_transfer", text=label, icon="CON_PIVOT")
         if "not found" in preferences.torch_status():
             col.label(text="PyTorch missing: see the add-on preferences", icon="ERROR")
+
+
+class VIEW3D_PT_ca2t_advanced(_Panel, bpy.types.Panel):
+    """What few people change: the seed of the point sampling and the network's settings (these
+    are add-on preferences, kept with them)."""
+
+    bl_label = "Advanced"
+    bl_parent_id = "VIEW3D_PT_ca2t_transfer"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        col = layout.column()
+        col.prop(context.scene.ca2t, "seed")
+        prefs = preferences.get(context)
+        if isinstance(prefs, bpy.types.AddonPreferences):  # not when registered without enabling
+            col.prop(prefs, "threshold")
+            col.prop(prefs, "points_per_part")
 
 
 def _image(path):
@@ -133,7 +154,7 @@ class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):
             op = row.operator("object.ca2t_toggle_part", text=f"part {item.index}: {item.faces} faces",
                               icon="CHECKBOX_HLT" if item.moving else "CHECKBOX_DEHLT", emboss=False)
             op.index = item.index
-            row.label(text=f"p = {item.probability:.2f}")
+            row.label(text=part_probability_text(item.probability))
 
 
 class VIEW3D_PT_ca2t_camera(_ResultPanel, bpy.types.Panel):
@@ -152,12 +173,17 @@ class VIEW3D_PT_ca2t_export(_ResultPanel, bpy.types.Panel):
     bl_label = "Export"
 
     def draw(self, context):
-        row = self.layout.row(align=True)
-        row.operator("export_scene.ca2t_gltf", text="glTF (.glb)", icon="EXPORT")
-        row.operator("export_scene.ca2t_urdf", text="URDF", icon="EXPORT")
-        row.operator("export_scene.ca2t_mjcf", text="MJCF", icon="EXPORT")
+        row = self.layout.row(align=True)  # the panel says Export: the buttons name the format
+        row.operator("export_scene.ca2t_gltf", text="glTF (.glb)")
+        row.operator("export_scene.ca2t_urdf", text="URDF")
+        row.operator("export_scene.ca2t_mjcf", text="MJCF")
 
 
-classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_hypotheses,
+def part_probability_text(probability: float) -> str:
+    """How a candidate part's row shows its probability of moving: "92%"."""
+    return f"{probability:.0%}"
+
+
+classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_advanced, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_hypotheses,
            VIEW3D_PT_ca2t_parts,
            VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export)

@@ -55,11 +55,11 @@ def render_to_array(scene) -> np.ndarray:
 
 def render_predicted_view(context, body, frame: int = None, size=None) -> np.ndarray:
     """The result seen from the predicted camera (Match Camera) at ``frame`` (default: the moved
-    frame); ``size`` (w, h) defaults to the reference image's. Returns (H, W, 3) uint8."""
+    frame); ``size`` (w, h) defaults to the render size. Returns (H, W, 3) uint8."""
     scene = context.scene
-    apply.match_camera(context, body)
     w, h = size or (scene.render.resolution_x, scene.render.resolution_y)
     _workbench(scene, w, h)
+    apply.match_camera(context, body)  # after the size: the camera fits the photo into this frame
     scene.frame_set(scene.ca2t.frame_end if frame is None else int(frame))
     return render_to_array(scene)
 

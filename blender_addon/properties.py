@@ -114,9 +114,9 @@ class CA2T_Joint(bpy.types.PropertyGroup):
     magnitude: FloatProperty(name="Magnitude")
     image_path: StringProperty(name="Image", subtype="FILE_PATH")
     prediction_json: StringProperty()
-    azimuth: FloatProperty()
-    elevation: FloatProperty()
-    inplane: FloatProperty()
+    azimuth: FloatProperty(subtype="ANGLE")
+    elevation: FloatProperty(subtype="ANGLE")
+    inplane: FloatProperty(subtype="ANGLE")
     fov: FloatProperty(default=40.0)
     cam_distance: FloatProperty(default=2.0)
     norm_center: FloatVectorProperty(size=3)
@@ -169,11 +169,18 @@ class CA2T_Result(bpy.types.PropertyGroup):
     distance: FloatProperty(name="Distance", subtype="DISTANCE", unit="LENGTH", get=_get_angle,
                             set=_set_angle, description="How far the part slides along the axis")
 
-    azimuth: FloatProperty(name="Azimuth", description="Predicted camera, degrees")
-    elevation: FloatProperty(name="Elevation", description="Predicted camera, degrees")
-    inplane: FloatProperty(name="In-plane", description="Predicted camera roll, degrees")
+    # Angles as Blender keeps them: radians, shown in the scene's rotation unit. ca2t_core's
+    # CameraPose is in degrees: records.pose_angles / records.stored_pose convert.
+    azimuth: FloatProperty(name="Azimuth", subtype="ANGLE",
+                           description="Predicted camera: angle about the vertical from Blender's Front "
+                                       "view (positive: seen from the right)")
+    elevation: FloatProperty(name="Elevation", subtype="ANGLE",
+                             description="Predicted camera: angle above the object's centre")
+    inplane: FloatProperty(name="In-plane", subtype="ANGLE",
+                           description="Predicted camera roll about its viewing direction (positive: "
+                                       "the picture turns counter-clockwise)")
     fov: FloatProperty(name="FOV", default=40.0, min=1.0, max=179.0,
-                       description="Predicted vertical field of view, degrees")
+                       description="Predicted field of view across the photo's longer side, degrees")
     cam_distance: FloatProperty(name="Distance", default=2.0, min=1e-4,
                                 description="Predicted camera distance, normalized units")
     norm_center: FloatVectorProperty(size=3, description="Normalization centre (world)")

@@ -8,11 +8,12 @@ record the fields currently hold.
 from __future__ import annotations
 
 import contextlib
+import math
 
 import bpy
 
-__all__ = ["JOINT_FIELDS", "PART_FIELDS", "add_record", "copy_record", "store_active",
-           "suspended_updates", "updates_suspended"]
+__all__ = ["JOINT_FIELDS", "PART_FIELDS", "add_record", "copy_record", "pose_angles", "store_active",
+           "stored_pose", "suspended_updates", "updates_suspended"]
 
 _suspend = 0
 
@@ -37,6 +38,20 @@ JOINT_FIELDS = ("part", "arrow", "mesh_pivot", "motion_type", "axis", "pivot", "
                 "image_path", "prediction_json", "azimuth", "elevation", "inplane", "fov",
                 "cam_distance", "norm_center", "norm_scale")
 PART_FIELDS = ("index", "probability", "movable_share", "moving", "faces")
+
+
+def pose_angles(pose) -> tuple:
+    """(azimuth, elevation, inplane) of a ``CameraPose`` (degrees) in radians, as the result's
+    angle properties hold them (``subtype='ANGLE'``: Blender keeps angles in radians and shows
+    them in the scene's rotation unit)."""
+    return math.radians(pose.azimuth), math.radians(pose.elevation), math.radians(pose.inplane)
+
+
+def stored_pose(record):
+    """The ``CameraPose`` (degrees) a result or a joint record holds."""
+    from ca2t_core.geometry.camera import CameraPose
+    return CameraPose(math.degrees(record.azimuth), math.degrees(record.elevation),
+                      math.degrees(record.inplane), record.fov, record.cam_distance)
 
 
 def copy_record(src, dst) -> None:

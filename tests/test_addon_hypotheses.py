@@ -4,6 +4,7 @@ step) away, and the part split, pivot, keys and axis arrow follow the hypothesis
 The network is untrained, so its hypotheses are arbitrary; each check computes what the shown
 hypothesis says in world space and compares the scene with it."""
 import json
+import math
 
 import numpy as np
 import pytest
@@ -78,7 +79,7 @@ def _check_shows(body, hyp):
     assert r.motion_type == motion.type
     np.testing.assert_allclose(np.array(r.axis), motion.axis, atol=1e-5)
     assert r.magnitude == pytest.approx(motion.magnitude, rel=1e-5, abs=1e-7)
-    assert r.azimuth == pytest.approx(hyp["pose"]["azimuth"], abs=1e-4)
+    assert math.degrees(r.azimuth) == pytest.approx(hyp["pose"]["azimuth"], abs=1e-4)  # stored in radians
     rest = S.part_world_vertices(r.part, 1)
     np.testing.assert_allclose(np.array(r.pivot), plan.pivot_point(motion, rest), atol=1e-5)
     np.testing.assert_allclose(S.part_world_vertices(r.part, 48), apply_motion(rest, motion), atol=1e-4)
