@@ -81,37 +81,51 @@ def _rasterize_rows(uv, labels, plane_a, plane_b, plane_c, y0, rows, grid, best_
     tri = np.repeat(np.arange(len(rows)), rows)
     y = y0[tri] + (np.arange(n_pairs) - np.repeat(np.cumsum(rows) - rows, rows))
     cy = y + 0.5
-    # The row's line crosses the triangle between its two crossings of the edges (the third
-    # edge either misses the row or meets it at a vertex, which the other two share).
-    lo, hi = np.full(n_pairs, np.inf), np.full(n_pairs, -np.inf)
-    for i, j in ((0, 1), (1, 2), (2, 0)):
-        p, q = uv[tri, i], uv[tri, j]
-        dy = q[:, 1] - p[:, 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (cy - p[:, 1]) / dy
-        hit = (dy != 0) & (t >= -1e-9) & (t <= 1 + 1e-9)
-        x = p[:, 0] + np.clip(t, 0.0, 1.0) * (q[:, 0] - p[:, 0])
-        lo = np.where(hit, np.minimum(lo, x), lo)
-        hi = np.where(hit, np.maximum(hi, x), hi)
+    # With the corners ordered by height (top, middle, bottom), a row crosses the long edge
+    # top-bottom and one short edge: top-middle above the middle corner, middle-bottom below it.
+    order = np.argsort(uv[:, :, 1], axis=1)
+    corner = np.take_along_axis(uv, order[:, :, None], axis=1)   # (T, 3, 2) top, middle, bottom
+    (tx, ty), (mx, my), (bx, by) = corner[:, 0].T, corner[:, 1].T, corner[:, 2].T
+
+    def slope(x_a, y_a, x_b, y_b):
+        dy = y_b - y_a
+        return np.divide(x_b - x_a, dy, out=np.zeros_like(dy), where=dy > 0)
+    long_slope, upper_slope, lower_slope = slope(tx, ty, bx, by), slope(tx, ty, mx, my), slope(mx, my, bx, by)
+    x_long = tx[tri] + (cy - ty[tri]) * long_slope[tri]
+    upper = cy < my[tri]
+    x_short = np.where(upper, tx[tri] + (cy - ty[tri]) * upper_slope[tri],
+                       mx[tri] + (cy - my[tri]) * lower_slope[tri])
+    lo, hi = np.minimum(x_long, x_short), np.maximum(x_long, x_short)
     x0 = np.clip(np.ceil(lo - 0.5 - 1e-9), 0, grid).astype(np.int64)
     x1 = np.clip(np.floor(hi - 0.5 + 1e-9), -1, grid - 1).astype(np.int64)
-    width = np.where(np.isfinite(lo), np.maximum(x1 - x0 + 1, 0), 0)
+    width = np.maximum(x1 - x0 + 1, 0)
     total = int(width.sum())
     if total == 0:
         return
-    pair = np.repeat(np.arange(n_pairs), width)
-    x = x0[pair] + (np.arange(total) - np.repeat(np.cumsum(width) - width, width))
-    y, tri = y[pair], tri[pair]
-    z = 1.0 / (plane_a[tri] * (x + 0.5) + plane_b[tri] * (y + 0.5) + plane_c[tri])
-    pixel = y * grid + x
-    # By pixel, nearest first, in one sort: the pixel in the high bits, the depth's float32 bits
-    # (ordered as integers for positive floats) in the low ones.
-    key = (pixel.astype(np.uint64) << np.uint64(32)) | z.astype(np.float32).view(np.uint32).astype(np.uint64)
+    # Every covered sample k of the pass lies on pair p at x = x0[p] + (k - first[p]): its pixel
+    # and its 1 / depth are a per-pair base plus a per-pair step times k, so a sample costs two
+    # repeats and a few adds. The key orders the samples by pixel, nearest (largest 1 / depth)
+    # first: the pixel in the high 32 bits, the complement of 1 / depth's float32 bits (ordered
+    # as integers for positive floats) in the low ones.
+    first = np.cumsum(width) - width
+    cx = x0 + 0.5
+    step = plane_a[tri]
+    inv_start = step * cx + plane_b[tri] * cy + plane_c[tri]
+    k = np.arange(total)
+    pixel = np.repeat(y * grid + x0 - first, width) + k
+    inv = np.repeat(inv_start - step * first, width) + np.repeat(step, width) * k
+    bits = inv.astype(np.float32).view(np.uint32)
+    key = (pixel.astype(np.uint64) << np.uint64(32)) | (np.uint32(0xFFFFFFFF) - bits).astype(np.uint64)
     order = np.argsort(key)
-    pixel, z, tri = pixel[order], z[order], tri[order]
-    head = np.ones(len(pixel), bool)
-    head[1:] = pixel[1:] != pixel[:-1]
-    pixel, z, tri = pixel[head], z[head], tri[head]
+    sorted_pixel = pixel[order]
+    head = np.ones(total, bool)
+    head[1:] = sorted_pixel[1:] != sorted_pixel[:-1]
+    winner = order[head]
+    # The winners' depth exactly, from their pair (the base-plus-step form above is for ordering).
+    pair = np.searchsorted(first, winner, side="right") - 1
+    x = x0[pair] + (winner - first[pair])
+    z = 1.0 / (inv_start[pair] + step[pair] * (x - x0[pair]))
+    pixel = sorted_pixel[head]
     nearer = z < best_depth[pixel]
     best_depth[pixel[nearer]] = z[nearer]
-    best_label[pixel[nearer]] = labels[tri[nearer]]
+    best_label[pixel[nearer]] = labels[tri[pair[nearer]]]
