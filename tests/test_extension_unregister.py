@@ -55,6 +55,7 @@ def test_disable_and_uninstall_leave_sys_path_and_sys_modules_as_they_were(tmp_p
     subprocess.run([sys.executable, str(S.ROOT / "blender_addon" / "package.py"), "--out", str(tmp_path / "dist")],
                    check=True, cwd=S.ROOT, capture_output=True)
     (zip_path,) = (tmp_path / "dist").glob("*.zip")
+    S.validate_extension(zip_path)  # every zip the tests build passes Blender's validator
     extra = tmp_path / "extra-site-packages"
     extra.mkdir()
     script = tmp_path / "unregister.py"
