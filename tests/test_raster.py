@@ -103,3 +103,43 @@ def test_label_masks_of_a_rendered_sample_keep_their_meaning():
         0.0, 5.0, 0.0, plan.pose.fov, plan.pose.distance)}))
     assert (front == 2).sum() > 20
     assert (hidden == 2).sum() < 0.2 * (front == 2).sum()
+
+
+def _box(lo, hi):
+    """A closed box of 12 outward (counter-clockwise seen from outside) triangles, split vertices
+    per face as the generator writes them."""
+    from ca2t_core.data.procedural import primitives as P
+    from ca2t_core.geometry.articulated import Material
+    mesh = P.box(lo, hi, Material("m", (0.5, 0.5, 0.5), 0.5))
+    return np.asarray(mesh.vertices), np.asarray(mesh.faces)
+
+
+def test_closed_outward_surfaces_are_told_from_open_or_inward_ones():
+    from ca2t_core.geometry.raster import closed_and_outward
+    v, f = _box((0, 0, 0), (1, 2, 3))
+    assert closed_and_outward(v, f)
+    assert not closed_and_outward(v, f[:, ::-1])        # wound inward
+    assert not closed_and_outward(v, f[:-1])            # a face missing: open
+
+
+def test_culling_the_back_of_closed_surfaces_changes_no_label():
+    """A door (closed box) in front of a body (closed box), seen from many sides: the labels are
+    the same with and without the back faces, and culling drops the back faces' samples."""
+    vb, fb = _box((-0.5, -0.3, -0.5), (0.5, 0.3, 0.5))
+    vd, fd = _box((-0.4, -0.36, -0.4), (0.1, -0.31, 0.4))
+    tris = np.concatenate([vb[fb], vd[fd]])
+    labels = np.concatenate([np.full(len(fb), 1), np.full(len(fd), 2)]).astype(np.uint8)
+    for az, el in ((0, 0), (35, 20), (-60, -15), (150, 40), (90, 5)):
+        pose = CameraPose(az, el, 10.0, 40.0, 3.0)
+        full, depth_full = rasterize_labels(tris, labels, pose, 48, subsamples=2)
+        culled, depth_culled = rasterize_labels(tris, labels, pose, 48, subsamples=2,
+                                                cull=np.ones(len(tris), bool))
+        np.testing.assert_array_equal(full, culled)
+        np.testing.assert_allclose(depth_full, depth_culled)
+        # the negative control: the same surfaces wound inward but marked closed lose their
+        # front faces: what is left is their far side
+        _, depth_inward = rasterize_labels(tris[:, ::-1], labels, pose, 48, subsamples=2,
+                                           cull=np.ones(len(tris), bool))
+        seen = np.isfinite(depth_full)
+        farther = depth_inward[seen] - depth_full[seen]
+        assert (farther > 0).all() and np.median(farther) > 0.04

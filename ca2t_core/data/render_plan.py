@@ -35,7 +35,7 @@ from ..errors import CA2TError, InputError
 from ..geometry.camera import CameraPose, fit_distance, sample_camera_pose
 from ..geometry.frame import Normalization
 from ..geometry.motion import MotionParams
-from ..geometry.raster import rasterize_labels
+from ..geometry.raster import closed_and_outward, rasterize_labels
 from ..geometry.sampling import sample_object, sample_per_part
 from .joint_options import allowed_joints
 
@@ -173,6 +173,9 @@ class PreparedObject:
     candidates: list
     # joint_pairs per seed: deterministic, and the swap-set renderer asks once per sample
     pairs_by_seed: dict = field(default_factory=dict, repr=False, compare=False)
+    closed: dict = field(default_factory=dict, repr=False, compare=False)  # per link: closed_and_outward
+    mask_cache: tuple = field(default=None, repr=False, compare=False)     # mask_triangles()
+    mask_triangle_links: np.ndarray = field(default=None, repr=False, compare=False)
 
     @classmethod
     def from_object(cls, obj, name: str = None, min_part_area: float = 0.0) -> PreparedObject:
@@ -187,6 +190,31 @@ class PreparedObject:
         big = [(link, j) for link, j in pairs
                if sum(areas[n] for n in obj.subtree(link)) >= min_part_area * total]
         return cls(name, obj, norm, vertices, big or pairs)
+
+    def mask_triangles(self):
+        """Every link's rest-state triangles, once per object: ((T, 3, 3) normalized frame,
+        (T,) uint8 static labels, (T,) bool back faces culled (closed links)), and the link of
+        each triangle in ``mask_triangle_links``."""
+        if self.mask_cache is None:
+            tris, links, cull = [], [], []
+            for i, (link, v) in enumerate(zip(self.obj.links, self.vertices)):
+                f = np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3)
+                if len(f):
+                    tris.append(v[f])
+                    links.append(np.full(len(f), i))
+                    cull.append(np.full(len(f), self.closed_link(link.name)))
+            self.mask_triangle_links = np.concatenate(links)
+            self.mask_cache = (np.concatenate(tris), np.full(len(self.mask_triangle_links), MASK_STATIC, np.uint8),
+                               np.concatenate(cull))
+        return self.mask_cache
+
+    def closed_link(self, name: str) -> bool:
+        """Whether link ``name``'s mesh is closed and wound outward (its back faces can be
+        skipped by the label masks: ``raster.closed_and_outward``), found once per object."""
+        if name not in self.closed:
+            link = self.obj.links[self.link_index(name)]
+            self.closed[name] = closed_and_outward(link.mesh.vertices, link.mesh.faces)
+        return self.closed[name]
 
     def link_index(self, name: str) -> int:
         return [link.name for link in self.obj.links].index(name)
@@ -390,18 +418,13 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
     """
     res = int(plan.resolution)
     moving, matrix = set(plan.moving_links), plan.motion_matrix()
-    tris, labels = [], []
-    for link, v in zip(prepared.obj.links, prepared.vertices):
-        f = np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3)
-        if not len(f):
-            continue
-        t = v[f]
-        if link.name in moving:
-            t = t @ matrix[:3, :3].T + matrix[:3, 3]
-        tris.append(t)
-        labels.append(np.full(len(f), MASK_MOVING if link.name in moving else MASK_STATIC, np.uint8))
-    out, _ = rasterize_labels(np.concatenate(tris), np.concatenate(labels), plan.pose, res,
-                              background=MASK_BACKGROUND, subsamples=MASK_SUBSAMPLES)
+    tris, labels, cull = prepared.mask_triangles()
+    tris, labels = tris.copy(), labels.copy()
+    is_moving = np.isin(prepared.mask_triangle_links, [prepared.link_index(name) for name in moving])
+    tris[is_moving] = tris[is_moving] @ matrix[:3, :3].T + matrix[:3, 3]
+    labels[is_moving] = MASK_MOVING
+    out, _ = rasterize_labels(tris, labels, plan.pose, res, background=MASK_BACKGROUND,
+                              subsamples=MASK_SUBSAMPLES, cull=cull)
     if alpha is not None:
         inside = np.asarray(alpha) > 127
         out[~inside] = MASK_BACKGROUND

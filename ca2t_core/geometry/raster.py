@@ -17,17 +17,20 @@ import numpy as np
 
 from .camera import CameraPose
 
-__all__ = ["rasterize_labels"]
+__all__ = ["closed_and_outward", "rasterize_labels"]
 
 # Covered sample points handled per pass: bounds the memory of a view of large triangles.
 _CHUNK = 1 << 21
 
 
 def rasterize_labels(triangles, labels, pose: CameraPose, size: int, background: int = 0,
-                     subsamples: int = 1):
+                     subsamples: int = 1, cull=None):
     """``triangles`` (T, 3, 3) object-frame vertices, ``labels`` (T,) uint8 ->
     ((size, size) uint8 label of the nearest covering triangle, ``background`` elsewhere;
-    (size, size) float64 its depth, inf elsewhere). Triangles behind the camera are dropped."""
+    (size, size) float64 its depth, inf elsewhere). Triangles behind the camera are dropped.
+    ``cull`` (T,) bool: triangles of closed, outward-wound surfaces (:func:`closed_and_outward`),
+    dropped when they face away from the camera: seen from outside, such a triangle is always
+    behind the surface's own front, so the labels stay the same and half the samples go."""
     k = int(subsamples)
     size = int(size)
     grid = size * k
@@ -41,6 +44,10 @@ def rasterize_labels(triangles, labels, pose: CameraPose, size: int, background:
     e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
     area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     live = np.abs(area) > 1e-12
+    if cull is not None:
+        # Counter-clockwise (outward) triangles facing the camera have a negative signed area
+        # in image coordinates (y down).
+        live &= ~(np.asarray(cull, bool).reshape(-1)[keep] & (area > 0))
     uv, depth, labels, e1, e2, area = uv[live], depth[live], labels[live], e1[live], e2[live], area[live]
     inv = 1.0 / depth
     d1, d2 = inv[:, 1] - inv[:, 0], inv[:, 2] - inv[:, 0]
@@ -129,3 +136,30 @@ def _rasterize_rows(uv, labels, plane_a, plane_b, plane_c, y0, rows, grid, best_
     nearer = z < best_depth[pixel]
     best_depth[pixel[nearer]] = z[nearer]
     best_label[pixel[nearer]] = labels[tri[pair[nearer]]]
+
+
+def closed_and_outward(vertices, faces, tolerance: float = 1e-7) -> bool:
+    """Whether the triangles ``faces`` (F, 3) over ``vertices`` (V, 3) close up consistently:
+    with vertices welded by position (``tolerance`` relative to the bounding box), every
+    directed edge a->b is matched by one b->a. Such a surface has an inside; it is wound
+    outward when its signed volume is positive."""
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if not len(f):
+        return False
+    span = float(np.ptp(v, axis=0).max()) or 1.0
+    q = np.round((v - v.min(0)) / (span * tolerance)).astype(np.int64)
+    _, weld = np.unique(q, axis=0, return_inverse=True)
+    w = weld.reshape(-1)[f]
+    a = np.concatenate([w[:, 0], w[:, 1], w[:, 2]])
+    b = np.concatenate([w[:, 1], w[:, 2], w[:, 0]])
+    keep = a != b
+    a, b = a[keep], b[keep]
+    n = int(w.max()) + 1
+    forward = np.sort(a * n + b)
+    backward = np.sort(b * n + a)
+    if len(forward) != len(backward) or not np.array_equal(forward, backward):
+        return False
+    t = v[f]
+    volume = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2])).sum() / 6.0
+    return bool(volume > 0)
