@@ -367,11 +367,23 @@ def test_a_read_only_output_folder_is_refused_before_any_work(inputs, world_dir)
     ro.chmod(0o555)
     user = {"user": 65534, "group": 65534, "extra_groups": []} if os.geteuid() == 0 else {}
     env = dict(os.environ, HOME=str(d))
-    probe = subprocess.run([sys.executable, "-c", f"open({str(ro / 'probe')!r}, 'x')"], env=env,
-                           capture_output=True, text=True, timeout=60, **user)
-    if probe.returncode == 0:
-        (ro / "probe").unlink()
-        pytest.skip("this user can write into a mode 555 folder: no read-only folder to test with")
+    # The probe runs as that user: it must import the project (the checkout and the
+    # environment readable to it) and then fail to write in the folder, else there is nothing
+    # to test here (said in the skip).
+    probe_code = ("import sys\ntry:\n    import ca2t_core  # noqa: F401\nexcept Exception:\n"
+                  "    print('NOIMPORT'); sys.exit(0)\ntry:\n"
+                  f"    open({str(ro / 'probe')!r}, 'x')\nexcept PermissionError:\n"
+                  "    print('READONLY'); sys.exit(0)\nprint('WRITABLE')\n")
+    try:
+        probe = subprocess.run([sys.executable, "-c", probe_code], cwd=S.ROOT, env=env, capture_output=True,
+                               text=True, timeout=60, **user)
+        said = probe.stdout.strip()
+    except OSError as exc:  # the interpreter cannot be started as that user
+        said = f"cannot start Python as uid {user.get('user')}: {exc}"
+    if said != "READONLY":
+        if (ro / "probe").exists():
+            (ro / "probe").unlink()
+        pytest.skip(f"no read-only folder to test with here ({said or probe.stderr.strip()[-200:]})")
     before = _listing(d)
     proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(files["cabinet.obj"]),
                            "--image", str(files["photo.png"]), "--checkpoint", str(files["tiny.pt"]),
