@@ -372,7 +372,8 @@ def _check_mesh(vertices, faces):
         raise InputError(f"faces index vertices up to {f.max()} but there are only {len(v)} vertices")
     used = np.zeros(len(v), bool)  # the vertices the faces use, in index order (np.unique without the sort)
     used[f.reshape(-1)] = True
-    ext = np.ptp(v[used], axis=0).max()
+    corners = v[used]
+    ext = max(float(np.ptp(corners[:, k])) for k in range(3))  # per column: faster, the same value
     if not ext > 0:
         raise InputError("the mesh has zero size (all vertices at one point)")
     return v, f, used
