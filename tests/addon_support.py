@@ -201,3 +201,77 @@ def validate_extension(zip_path) -> str:
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, f"Blender's validator rejects {zip_path}:\n{proc.stdout}{proc.stderr}"
     return proc.stdout
+
+
+# ---- an operator's interactive run without a window ------------------------------------------
+# Background mode has no window: ``bpy.ops`` never calls ``invoke`` (``INVOKE_DEFAULT`` runs
+# ``execute``) and an operator instance cannot be made from Python. The tests of interactive runs
+# (Transfer, Add Joint, Install PyTorch) run the operator's own methods on a plain object with
+# ``bpy.context`` plus these stand-ins, and deliver the timer ticks themselves.
+
+
+class StandInWindowManager:
+    """What ``invoke`` / ``modal`` ask of the window manager, recorded: timers, modal handlers,
+    progress calls; no ``windows`` to redraw."""
+
+    def __init__(self):
+        self.timers, self.handlers, self.progress, self.windows = [], [], [], []
+
+    def event_timer_add(self, step, window=None):
+        assert window is not None
+        self.timers.append(object())
+        return self.timers[-1]
+
+    def event_timer_remove(self, timer):
+        self.timers.remove(timer)
+
+    def modal_handler_add(self, operator):
+        self.handlers.append(operator)
+        return True
+
+    def progress_begin(self, lo, hi):
+        self.progress.append(("begin", lo, hi))
+
+    def progress_update(self, value):
+        self.progress.append(("update", value))
+
+    def progress_end(self):
+        self.progress.append(("end",))
+
+
+class StandInWorkspace:
+    """The workspace's status text, recorded."""
+
+    def __init__(self):
+        self.status = None
+
+    def status_text_set(self, text):
+        self.status = text
+
+
+class UiContext:
+    """``bpy.context`` as a UI run sees it: a ``window`` (None: no window, as in background
+    mode), a stand-in window manager and workspace; everything else is ``bpy.context``'s."""
+
+    def __init__(self, window="the window"):
+        self.window = window
+        self.window_manager = StandInWindowManager()
+        self.workspace = StandInWorkspace()
+
+    def __getattr__(self, name):
+        import bpy
+        return getattr(bpy.context, name)
+
+
+def operator_as_object(cls, **attributes):
+    """A plain object with the methods and class attributes of the operator class ``cls`` and of
+    its bases from the add-on (not bpy's), ``attributes`` on top; its reports go to ``reports``."""
+    package = cls.__module__.split(".")[0]
+    ns = {}
+    for klass in reversed(cls.__mro__):
+        if klass.__module__.split(".")[0] == package:
+            ns.update({k: v for k, v in vars(klass).items() if not k.startswith("__")})
+    ns.update(attributes, report=lambda self, level, message: self.reports.append((level, message)))
+    run = type(f"UiRun_{cls.__name__}", (), ns)()
+    run.reports = []
+    return run

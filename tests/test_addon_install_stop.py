@@ -75,48 +75,8 @@ def test_disabling_the_addon_stops_pip(install):
     assert runner.returncode is not None and runner.returncode != 0   # terminated, not finished
 
 
-class _WindowManager:
-    def __init__(self):
-        self.timers, self.handlers, self.windows = [], [], []
-
-    def event_timer_add(self, step, window=None):
-        assert window is not None
-        self.timers.append(object())
-        return self.timers[-1]
-
-    def event_timer_remove(self, timer):
-        self.timers.remove(timer)
-
-    def modal_handler_add(self, operator):
-        self.handlers.append(operator)
-        return True
-
-
-class _UiContext:
-    """``bpy.context`` as the Preferences window's button sees it."""
-
-    def __init__(self):
-        self.window = "the Preferences window"
-        self.window_manager = _WindowManager()
-
-    def __getattr__(self, name):
-        return getattr(bpy.context, name)
-
-
-def _ui_operator(cls):
-    """A plain object with ``cls``'s own methods and class attributes, its reports recorded."""
-    ns = {}
-    for klass in reversed(cls.__mro__):
-        if klass.__module__.split(".")[0] == cls.__module__.split(".")[0]:  # the add-on's, not bpy's
-            ns.update({k: v for k, v in vars(klass).items() if not k.startswith("__")})
-    ns["report"] = lambda self, level, message: self.reports.append((level, message))
-    op = type("UiInstall", (), ns)()
-    op.reports = []
-    return op
-
-
 def test_closing_preferences_stops_pip(install):
-    op, context = _ui_operator(install.WM_OT_ca2t_install_torch), _UiContext()
+    op, context = S.operator_as_object(install.WM_OT_ca2t_install_torch), S.UiContext("the Preferences window")
     assert op.invoke(context, None) == {"RUNNING_MODAL"}
     runner = install.install_runner()
     assert context.window_manager.handlers == [op] and len(context.window_manager.timers) == 1

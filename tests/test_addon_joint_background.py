@@ -9,7 +9,6 @@ plain object with ``bpy.context`` plus a stand-in window manager and workspace (
 has no window); the worker thread, the predictor and the scene are real."""
 import dataclasses
 import threading
-import types
 from types import SimpleNamespace
 
 import numpy as np
@@ -86,58 +85,11 @@ def test_finish_refuses_a_body_changed_meanwhile_and_discard_leaves_nothing(body
     assert body.ca2t.role == "NONE" and len(bpy.data.meshes) == len(meshes) - 2  # part's and baked body's gone
 
 
-class _WindowManager:
-    def __init__(self):
-        self.timers, self.handlers, self.progress = [], [], []
-
-    def event_timer_add(self, step, window=None):
-        assert window is not None
-        self.timers.append(object())
-        return self.timers[-1]
-
-    def event_timer_remove(self, timer):
-        self.timers.remove(timer)
-
-    def modal_handler_add(self, operator):
-        self.handlers.append(operator)
-        return True
-
-    def progress_begin(self, lo, hi):
-        self.progress.append(("begin", lo, hi))
-
-    def progress_update(self, value):
-        self.progress.append(("update", value))
-
-    def progress_end(self):
-        self.progress.append(("end",))
-
-
-class _UiContext:
-    """``bpy.context`` with a window, a window manager and a workspace (recorded)."""
-
-    def __init__(self, window="the window"):
-        self.window = window
-        self.window_manager = _WindowManager()
-        self.workspace = SimpleNamespace(status=None)
-        self.workspace.status_text_set = lambda text: setattr(self.workspace, "status", text)
-
-    def __getattr__(self, name):
-        return getattr(bpy.context, name)
-
-
 def _ui_run():
-    """A plain object with the methods of ``OBJECT_OT_ca2t_add_joint`` and its bases."""
+    """``OBJECT_OT_ca2t_add_joint`` as a plain object (``addon_support.operator_as_object``)."""
     from blender_addon import joint_operators
-    methods = {}
-    for klass in reversed(joint_operators.OBJECT_OT_ca2t_add_joint.__mro__):
-        if klass.__module__.startswith("bpy"):
-            continue
-        methods.update({k: v for k, v in vars(klass).items()
-                        if isinstance(v, (types.FunctionType, staticmethod)) and not k.startswith("__")})
-    run = type("UiRun", (), {**methods, "image": "", "_thread": None, "_timer": None, "_inputs": None,
-                             "report": lambda self, level, message: self.reports.append((level, message))})()
-    run.reports = []
-    return run
+    return S.operator_as_object(joint_operators.OBJECT_OT_ca2t_add_joint, image="", _thread=None, _timer=None,
+                                _inputs=None)
 
 
 TIMER, ESC = SimpleNamespace(type="TIMER"), SimpleNamespace(type="ESC")
@@ -166,7 +118,7 @@ def _use(error=None):
 
 def _start():
     from blender_addon import operators
-    run, context = _ui_run(), _UiContext()
+    run, context = _ui_run(), S.UiContext()
     assert run.invoke(context, None) == {"RUNNING_MODAL"}
     assert context.window_manager.handlers == [run] and len(context.window_manager.timers) == 1
     assert "Esc to cancel" in context.workspace.status and run in operators._RUNNING
@@ -230,7 +182,7 @@ def test_escape_cancels_and_a_deleted_body_ends_the_run(body):
 
 
 def test_without_a_window_invoke_runs_execute(body):
-    run, context = _ui_run(), _UiContext(window=None)
+    run, context = _ui_run(), S.UiContext(window=None)
     assert run.invoke(context, None) == {"FINISHED"}
     assert run._thread is None and len(body.ca2t.joints) == 2   # done at once, no worker
     assert run.reports[-1][0] == {"INFO"}

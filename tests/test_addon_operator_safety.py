@@ -56,66 +56,10 @@ def test_model_loads_in_a_worker_thread(files):
     assert not errors and got["predictor"] is operators.get_predictor(bpy.context)
 
 
-class _WindowManager:
-    """What ``invoke`` / ``modal`` ask of the window manager, recorded."""
-
-    def __init__(self):
-        self.timers, self.handlers, self.progress = [], [], []
-
-    def event_timer_add(self, step, window=None):
-        assert window is not None
-        self.timers.append(object())
-        return self.timers[-1]
-
-    def event_timer_remove(self, timer):
-        self.timers.remove(timer)
-
-    def modal_handler_add(self, operator):
-        self.handlers.append(operator)
-        return True
-
-    def progress_begin(self, lo, hi):
-        self.progress.append(("begin", lo, hi))
-
-    def progress_update(self, value):
-        self.progress.append(("update", value))
-
-    def progress_end(self):
-        self.progress.append(("end",))
-
-
-class _Workspace:
-    def __init__(self):
-        self.status = None
-
-    def status_text_set(self, text):
-        self.status = text
-
-
-class _UiContext:
-    """``bpy.context`` as a UI run sees it: a window, its window manager and workspace."""
-
-    def __init__(self):
-        self.window = "the window"
-        self.window_manager = _WindowManager()
-        self.workspace = _Workspace()
-
-    def __getattr__(self, name):
-        return getattr(bpy.context, name)
-
-
 def ui_run():
-    """A plain object with ``OBJECT_OT_ca2t_transfer``'s own methods and class attributes
-    (``invoke``, ``modal`` and the add-on's base classes'), its reports recorded in ``reports``."""
+    """``OBJECT_OT_ca2t_transfer`` as a plain object (``addon_support.operator_as_object``)."""
     from blender_addon import operators
-    ns = {}
-    for klass in reversed(operators.OBJECT_OT_ca2t_transfer.__mro__):
-        if klass.__module__.split(".")[0] == operators.__name__.split(".")[0]:  # the add-on's, not bpy's
-            ns.update({k: v for k, v in vars(klass).items() if not k.startswith("__")})
-    ns.update(image="", report=lambda self, level, message: self.reports.append((level, message)))
-    run = type("UiRun", (), ns)()
-    run.reports = []
-    return run
+    return S.operator_as_object(operators.OBJECT_OT_ca2t_transfer, image="")
 
 
 TIMER, ESC = SimpleNamespace(type="TIMER"), SimpleNamespace(type="ESC")
@@ -156,7 +100,7 @@ def _body():
 def _start(gate):
     """Start an interactive transfer of the active object; returns (run, its context) once the
     worker thread is inside ``predict``."""
-    run, context = ui_run(), _UiContext()
+    run, context = ui_run(), S.UiContext()
     assert run.invoke(context, None) == {"RUNNING_MODAL"}
     assert gate.entered.wait(60), "the worker thread never reached the predictor"
     assert context.window_manager.handlers == [run] and len(context.window_manager.timers) == 1
