@@ -47,6 +47,19 @@ def cabinet(seed: int = 0, door_width: float = 0.5):
     return ArticulatedObject(f"cabinet_{seed}", "cabinet", links, joints)
 
 
+def transferred_cabinet(checkpoint, photo):
+    """A fresh scene (``fresh_blender(checkpoint)``) whose cabinet, selected and active, was
+    transferred with ``photo``; returns the body."""
+    import bpy
+    fresh_blender(checkpoint)
+    bpy.context.scene.ca2t.image_path = str(photo)
+    obj = mesh_object(bpy, cabinet().mesh())
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+    return obj
+
+
 def write_photo(path, size: int = 64, seed: int = 0) -> Path:
     """A small RGB PNG (a smooth random pattern; the untrained network reads anything)."""
     from PIL import Image

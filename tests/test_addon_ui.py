@@ -28,13 +28,7 @@ def files(tmp_path_factory):
 
 @pytest.fixture
 def transferred(files):
-    S.fresh_blender(files["checkpoint"])
-    bpy.context.scene.ca2t.image_path = str(files["photo"])
-    obj = S.mesh_object(bpy, S.cabinet().mesh())
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
-    return obj
+    return S.transferred_cabinet(files["checkpoint"], files["photo"])
 
 
 # ---- angles ------------------------------------------------------------------------------------
