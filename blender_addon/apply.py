@@ -24,6 +24,7 @@ from mathutils import Matrix
 from ca2t_core.editing import articulation_plan as plan
 from ca2t_core.errors import InputError
 from ca2t_core.geometry.motion import MotionParams
+from ca2t_core.geometry.pseudo_parts import renumbered
 
 from . import records
 from .records import suspended_updates
@@ -273,21 +274,12 @@ _ATTRIBUTE_LAYOUT = {
 }
 
 
-def _kept_and_renumbered(indices: np.ndarray, n: int):
-    """(the distinct values of ``indices`` in increasing order, each index's position among
-    them): ``np.unique(indices, return_inverse=True)`` in linear time, as a mask and a count."""
-    used = np.zeros(n, bool)
-    used[indices] = True
-    new = np.cumsum(used) - 1
-    return np.flatnonzero(used), new[indices]
-
-
 def _mesh_subset_arrays(mesh, keep, name, topology=None):
     co, corner_vert, corner_edge, edge_verts, _, loop_total = topology or _topology(mesh)
     keep = np.asarray(keep, bool)
     loops = np.flatnonzero(np.repeat(keep, loop_total))
-    verts, vert_new = _kept_and_renumbered(corner_vert[loops], len(co))
-    edges, edge_new = _kept_and_renumbered(corner_edge[loops], len(edge_verts))
+    verts, vert_new = renumbered(corner_vert[loops], len(co))
+    edges, edge_new = renumbered(corner_edge[loops], len(edge_verts))
     vmap = np.full(len(co), -1, np.int64)
     vmap[verts] = np.arange(len(verts))
     polys = np.flatnonzero(keep)

@@ -113,10 +113,13 @@ def test_one_million_faces_are_grouped_box_by_box():
     assert len(np.unique(parts.reshape(n, 12)[:, 0])) == n   # no two boxes share a part
 
 
-def test_dense_ids_are_np_unique_inverse_without_the_sort():
-    from ca2t_core.geometry.pseudo_parts import _dense_ids
+def test_renumbered_is_np_unique_without_the_sort():
+    from ca2t_core.geometry.pseudo_parts import renumbered
     ids = np.random.default_rng(2).choice([3, 7, 8, 20, 41], size=1000)
-    np.testing.assert_array_equal(_dense_ids(ids, 50), np.unique(ids, return_inverse=True)[1])
+    values, inverse = renumbered(ids, 50)
+    expected_values, expected_inverse = np.unique(ids, return_inverse=True)
+    np.testing.assert_array_equal(values, expected_values)
+    np.testing.assert_array_equal(inverse, expected_inverse)
 
 
 def test_areas_given_by_the_caller_are_used_and_checked():

@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import InputError
 from .sampling import face_areas
 
-__all__ = ["connected_labels", "pseudo_parts", "weld_vertices"]
+__all__ = ["connected_labels", "pseudo_parts", "renumbered", "weld_vertices"]
 
 
 def weld_vertices(vertices, tolerance: float) -> np.ndarray:
@@ -84,12 +84,13 @@ def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     return np.linalg.norm(d, axis=2)
 
 
-def _dense_ids(ids: np.ndarray, n: int) -> np.ndarray:
-    """``ids`` (any shape) of values in 0..n-1 renumbered 0..K-1 in increasing order: what
-    ``np.unique(ids, return_inverse=True)[1]`` gives, in linear time (no sort)."""
+def renumbered(ids: np.ndarray, n: int):
+    """(the distinct values of ``ids`` (int, any shape, values in 0..n-1) in increasing order,
+    each id's position among them): ``np.unique(ids, return_inverse=True)`` in linear time, by
+    a mask and a count instead of a sort."""
     present = np.zeros(n, bool)
     present[ids] = True
-    return (np.cumsum(present) - 1)[ids]
+    return np.flatnonzero(present), (np.cumsum(present) - 1)[ids]
 
 
 def pseudo_parts(vertices, faces, min_area_share: float = 0.002,
@@ -118,7 +119,7 @@ def pseudo_parts(vertices, faces, min_area_share: float = 0.002,
     n_nodes = int(weld.max()) + 1
     label = connected_labels(n_nodes, np.concatenate([fw[:, 0], fw[:, 1]]),
                              np.concatenate([fw[:, 1], fw[:, 2]]))
-    comp = _dense_ids(label[fw[:, 0]], n_nodes).astype(np.int64)
+    comp = renumbered(label[fw[:, 0]], n_nodes)[1].astype(np.int64)
     n_comp = int(comp.max()) + 1
     if n_comp == 1:
         return np.zeros(len(f), np.int64)
@@ -132,7 +133,7 @@ def pseudo_parts(vertices, faces, min_area_share: float = 0.002,
     if small.all():
         small[np.argmax(comp_area)] = False  # something has to stay
     if small.any():
-        comp = _dense_ids(_merge_small(v, f, areas, comp, n_comp, small), n_comp).astype(np.int64)
+        comp = renumbered(_merge_small(v, f, areas, comp, n_comp, small), n_comp)[1].astype(np.int64)
         n_comp = int(comp.max()) + 1
         comp_area = np.bincount(comp, weights=areas, minlength=n_comp)
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import CameraPose
+from .pseudo_parts import weld_vertices
 
 __all__ = ["closed_and_outward", "rasterize_labels"]
 
@@ -148,9 +149,7 @@ def closed_and_outward(vertices, faces, tolerance: float = 1e-7) -> bool:
     if not len(f):
         return False
     span = float(np.ptp(v, axis=0).max()) or 1.0
-    q = np.round((v - v.min(0)) / (span * tolerance)).astype(np.int64)
-    _, weld = np.unique(q, axis=0, return_inverse=True)
-    w = weld.reshape(-1)[f]
+    w = weld_vertices(v, span * tolerance)[f]
     a = np.concatenate([w[:, 0], w[:, 1], w[:, 2]])
     b = np.concatenate([w[:, 1], w[:, 2], w[:, 0]])
     keep = a != b
