@@ -173,9 +173,7 @@ class PreparedObject:
     candidates: list
     # joint_pairs per seed: deterministic, and the swap-set renderer asks once per sample
     pairs_by_seed: dict = field(default_factory=dict, repr=False, compare=False)
-    closed: dict = field(default_factory=dict, repr=False, compare=False)  # per link: closed_and_outward
-    mask_cache: tuple = field(default=None, repr=False, compare=False)     # mask_triangles()
-    mask_triangle_links: np.ndarray = field(default=None, repr=False, compare=False)
+    mask_cache: tuple = field(default=None, repr=False, compare=False)  # mask_triangles()
 
     @classmethod
     def from_object(cls, obj, name: str = None, min_part_area: float = 0.0) -> PreparedObject:
@@ -193,8 +191,8 @@ class PreparedObject:
 
     def mask_triangles(self):
         """Every link's rest-state triangles, once per object: ((T, 3, 3) normalized frame,
-        (T,) uint8 static labels, (T,) bool back faces culled (closed links)), and the link of
-        each triangle in ``mask_triangle_links``."""
+        (T,) int link index of each, (T,) bool back faces culled: the link's mesh is closed and
+        wound outward, ``raster.closed_and_outward``)."""
         if self.mask_cache is None:
             tris, links, cull = [], [], []
             for i, (link, v) in enumerate(zip(self.obj.links, self.vertices)):
@@ -202,19 +200,9 @@ class PreparedObject:
                 if len(f):
                     tris.append(v[f])
                     links.append(np.full(len(f), i))
-                    cull.append(np.full(len(f), self.closed_link(link.name)))
-            self.mask_triangle_links = np.concatenate(links)
-            self.mask_cache = (np.concatenate(tris), np.full(len(self.mask_triangle_links), MASK_STATIC, np.uint8),
-                               np.concatenate(cull))
+                    cull.append(np.full(len(f), closed_and_outward(link.mesh.vertices, f)))
+            self.mask_cache = (np.concatenate(tris), np.concatenate(links), np.concatenate(cull))
         return self.mask_cache
-
-    def closed_link(self, name: str) -> bool:
-        """Whether link ``name``'s mesh is closed and wound outward (its back faces can be
-        skipped by the label masks: ``raster.closed_and_outward``), found once per object."""
-        if name not in self.closed:
-            link = self.obj.links[self.link_index(name)]
-            self.closed[name] = closed_and_outward(link.mesh.vertices, link.mesh.faces)
-        return self.closed[name]
 
     def link_index(self, name: str) -> int:
         return [link.name for link in self.obj.links].index(name)
@@ -418,11 +406,11 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
     """
     res = int(plan.resolution)
     moving, matrix = set(plan.moving_links), plan.motion_matrix()
-    tris, labels, cull = prepared.mask_triangles()
-    tris, labels = tris.copy(), labels.copy()
-    is_moving = np.isin(prepared.mask_triangle_links, [prepared.link_index(name) for name in moving])
-    tris[is_moving] = tris[is_moving] @ matrix[:3, :3].T + matrix[:3, 3]
-    labels[is_moving] = MASK_MOVING
+    rest, links, cull = prepared.mask_triangles()
+    is_moving = np.isin(links, [prepared.link_index(name) for name in moving])
+    tris = rest.copy()
+    tris[is_moving] = rest[is_moving] @ matrix[:3, :3].T + matrix[:3, 3]
+    labels = np.where(is_moving, MASK_MOVING, MASK_STATIC).astype(np.uint8)
     out, _ = rasterize_labels(tris, labels, plan.pose, res, background=MASK_BACKGROUND,
                               subsamples=MASK_SUBSAMPLES, cull=cull)
     if alpha is not None:

@@ -268,7 +268,7 @@ class Predictor:
         from ..geometry.pseudo_parts import pseudo_parts
         from ..geometry.sampling import face_areas as areas_of
         from ..geometry.sampling import sample_labeled, sample_per_part
-        v, f, used = _check_mesh(vertices, faces)
+        v, f, used_vertices = _check_mesh(vertices, faces)
         if face_parts is None:
             parts = pseudo_parts(v, f, areas=face_areas)
         else:
@@ -277,7 +277,7 @@ class Predictor:
                 raise InputError(f"face_parts must be (F,) integers, one per face ({len(f)} faces), "
                                  f"got {fp.dtype} of length {len(fp)}")
             parts = np.unique(fp, return_inverse=True)[1].reshape(-1).astype(np.int64)
-        norm = Normalization.from_points(v[used])
+        norm = Normalization.from_points(used_vertices)
         nv = norm.apply(v)
         rng = np.random.default_rng(seed)
         areas = areas_of(nv, f)  # once: the three samplings below all weigh the faces by area
@@ -376,4 +376,4 @@ def _check_mesh(vertices, faces):
     ext = max(float(np.ptp(corners[:, k])) for k in range(3))  # per column: faster, the same value
     if not ext > 0:
         raise InputError("the mesh has zero size (all vertices at one point)")
-    return v, f, used
+    return v, f, corners
