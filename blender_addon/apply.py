@@ -177,6 +177,15 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
                       plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons), topology)
 
 
+def _show_modifiers(body, visibility) -> None:
+    """Set ``body``'s modifiers' viewport and render visibility from ``visibility``
+    ([name, show_viewport, show_render] lists; modifiers since removed are skipped)."""
+    for name, show_viewport, show_render in visibility:
+        mod = body.modifiers.get(name)
+        if mod is not None:
+            mod.show_viewport, mod.show_render = show_viewport, show_render
+
+
 @contextlib.contextmanager
 def at_rest(objects):
     """Within the block, each result body among ``objects`` shows its original mesh and
@@ -192,18 +201,12 @@ def at_rest(objects):
                 continue
             saved.append((body, body.data, [(m.name, m.show_viewport, m.show_render) for m in body.modifiers]))
             body.data = result.original_mesh
-            for name, show_viewport, show_render in json.loads(result.hidden_modifiers or "[]"):
-                mod = body.modifiers.get(name)
-                if mod is not None:
-                    mod.show_viewport, mod.show_render = show_viewport, show_render
+            _show_modifiers(body, json.loads(result.hidden_modifiers or "[]"))
         yield
     finally:
         for body, data, modifiers in reversed(saved):
             body.data = data
-            for name, show_viewport, show_render in modifiers:
-                mod = body.modifiers.get(name)
-                if mod is not None:
-                    mod.show_viewport, mod.show_render = show_viewport, show_render
+            _show_modifiers(body, modifiers)
 
 
 def hide_merged(body, others) -> None:
@@ -501,10 +504,7 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
                 getattr(result, name).clear()  # a body without a result has none of these
             body.data = data_before
             data_before.use_fake_user = fake_user_before
-            for name, show_viewport, show_render in modifiers_before:
-                mod = body.modifiers.get(name)
-                if mod is not None:
-                    mod.show_viewport, mod.show_render = show_viewport, show_render
+            _show_modifiers(body, modifiers_before)
             for name, value in fields_before.items():
                 setattr(result, name, value)
             for kind in ("objects", "actions", "meshes"):  # what the steps made, users first
@@ -687,10 +687,7 @@ def revert(body) -> None:
         body.data.use_fake_user = False
         if baked is not None and baked != body.data and baked.users == 0:
             bpy.data.meshes.remove(baked)
-    for name, show_viewport, show_render in json.loads(r.hidden_modifiers or "[]"):
-        mod = body.modifiers.get(name)
-        if mod is not None:
-            mod.show_viewport, mod.show_render = show_viewport, show_render
+    _show_modifiers(body, json.loads(r.hidden_modifiers or "[]"))
     for item in r.merged:  # the other selected objects, shown again as they were
         obj = item.obj
         if obj is not None and obj.name in bpy.data.objects:
