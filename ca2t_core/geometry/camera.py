@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CameraPose", "UNIT_BOX_RADIUS", "fit_distance", "look_rotation", "rotation_error_deg",
+__all__ = ["CameraPose", "UNIT_BOX_RADIUS", "fit_distance", "look_rotation", "project_points", "rotation_error_deg",
            "rotation_errors_deg", "sample_camera_pose"]
 
 # Below this cos(elevation) the camera looks (almost) straight down or up, where azimuth and
@@ -179,17 +179,30 @@ class CameraPose:
         pixel corner) and ``depth`` (N,) float64, the distance along the viewing direction
         (positive in front of the camera; points with depth <= 0 get NaN uv).
         """
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        v = self.view_matrix()
-        pc = p @ v[:3, :3].T + v[:3, 3]
-        depth = -pc[:, 2]
-        f = self.focal_px(height)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = width / 2.0 + f * pc[:, 0] / depth
-            w = height / 2.0 - f * pc[:, 1] / depth
-        uv = np.stack([u, w], axis=1)
-        uv[depth <= 0] = np.nan
-        return uv, depth
+        uv, depth = project_points([self], np.asarray(points, dtype=np.float64).reshape(-1, 3), width, height)
+        return uv[0], depth[0]
+
+
+def project_points(poses, points, width: int, height: int):
+    """:meth:`CameraPose.project` for a list of R ``poses`` at once: ``points`` (N, 3) seen by
+    every pose, or (R, N, 3), one set per pose. Returns ``uv`` (R, N, 2) and ``depth`` (R, N),
+    the very numbers a call per pose gives (render-and-compare draws hundreds of views a photo,
+    and one call for many costs little more than one for one)."""
+    p = np.asarray(points, dtype=np.float64)
+    view = np.stack([pose.view_matrix() for pose in poses])
+    turned = np.matmul(p, np.transpose(view[:, :3, :3], (0, 2, 1)))
+    # The translation added per column: the same sums as adding the (3,) row, several times faster.
+    x, y, z = (turned[..., k] + view[:, k, 3][:, None] for k in range(3))
+    depth = -z
+    f = np.array([pose.focal_px(height) for pose in poses])[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = width / 2.0 + f * x / depth
+        w = height / 2.0 - f * y / depth
+    uv = np.stack([u, w], axis=-1)
+    behind = depth <= 0
+    if behind.any():
+        uv[behind] = np.nan
+    return uv, depth
 
 
 @functools.lru_cache(maxsize=4096)

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.camera import CameraPose
 from ..geometry.motion import REVOLUTE, MotionParams
-from ..refinement.hypothesis_view import VIEW_SIZE, draw_hypothesis, object_window, photo_view, rest_buffers
+from ..refinement.hypothesis_view import VIEW_SIZE, draw_hypotheses, object_window, photo_view
 from ..refinement.joint_candidates import BodyGrid, joint_candidates
 from ..refinement.refine import DEFAULT_SETTINGS
 from .metrics import RECALL_AXIS_DEG, RECALL_ORIGIN, joint_matches
@@ -191,16 +191,12 @@ class HypothesisSampler:
             mag = wrong_magnitude(gt, rng) if kind == "magnitude" else random_magnitude(gt.type, rng)
             plan.append((moving, joint, mag, pose, kind))
         window = object_window(pts, pose)      # the photo's crop, shared by its hypotheses
-        views, kinds, rests = [], [], {}
+        drawn, kinds = [], []
         for parts_on, joint, mag, cam, kind in plan[:k]:
-            m_pts = parts_on[lab]
-            key = (parts_on.tobytes(), id(cam))
-            if key not in rests:
-                rests[key] = rest_buffers(pts, m_pts, cam, self.size, window)
-            motion = MotionParams(joint.type, joint.axis, joint.origin, mag)
-            views.append(draw_hypothesis(pts, m_pts, motion, cam, self.size, rest=rests[key], window=window))
+            drawn.append((parts_on[lab], MotionParams(joint.type, joint.axis, joint.origin, mag), cam))
             kinds.append(kind)
-        return self.photo(i, window), np.stack(views), kinds
+        views = draw_hypotheses(pts, drawn, self.size, window)
+        return self.photo(i, window), views, kinds
 
 
 # ---- training --------------------------------------------------------------------------------

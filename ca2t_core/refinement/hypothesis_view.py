@@ -26,10 +26,10 @@ import numpy as np
 
 from ..geometry.camera import CameraPose
 from ..geometry.motion import MotionParams, apply_motion
-from .render_compare import splat_labels
+from .render_compare import splat_winners
 
-__all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "Window", "object_window", "draw_hypothesis", "photo_view",
-           "rest_buffers"]
+__all__ = ["VIEW_SIZE", "VIEW_CHANNELS", "Window", "object_window", "draw_hypothesis", "draw_hypotheses",
+           "photo_view"]
 
 VIEW_SIZE = 64
 VIEW_CHANNELS = ("moving", "static", "depth", "rest")
@@ -61,39 +61,91 @@ def object_window(points, pose: CameraPose) -> Window:
     return Window(float(c[0] - side / 2), float(c[1] - side / 2), side)
 
 
-def _zbuffer(points, moving, pose: CameraPose, size: int, window: Window = Window()):
-    """(size, size) int8 labels (0 off, 1 static, 2 moving) and (size, size) float32 depth of
-    the nearest splatted point, in ``window``."""
+def _projected(points, pose: CameraPose, size: int, window: Window):
+    """(N, 2) pixel coordinates in ``window`` at ``size`` and (N,) float32 depth (in float32 for
+    the depth order, as the critic was trained) of (N, 3) points seen by ``pose``."""
     uv, depth = pose.project(points, 1, 1)
-    uv = (uv - np.array([window.u0, window.v0])) * (size / window.side)
-    # depth in float32 for the depth order, as the critic was trained
-    return splat_labels(uv, depth.astype(np.float32), moving, size, SPLAT, with_depth=True)
+    return (uv - np.array([window.u0, window.v0])) * (size / window.side), depth.astype(np.float32)
 
 
 def draw_hypothesis(points, moving, motion: MotionParams, pose: CameraPose, size: int = VIEW_SIZE,
-                    rest: tuple = None, window: Window = Window()) -> np.ndarray:
+                    window: Window = Window()) -> np.ndarray:
     """(4, size, size) float32 maps (:data:`VIEW_CHANNELS`) of rest-state ``points`` (N, 3,
     normalized) whose ``moving`` (N,) bool points follow ``motion`` (its magnitude), seen by
-    ``pose`` in ``window`` of its image. ``rest``: :func:`rest_buffers` at this pose and window
-    when the caller has it (several magnitudes of one joint share it)."""
+    ``pose`` in ``window`` of its image."""
+    return draw_hypotheses(points, [(moving, motion, pose)], size, window)[0]
+
+
+def draw_hypotheses(points, hypotheses, size: int = VIEW_SIZE, window: Window = Window()) -> np.ndarray:
+    """(K, 4, size, size) float32: :func:`draw_hypothesis` of each of K ``hypotheses``, (moving
+    (N,) bool, motion, pose) triples of one set of ``points``, the same maps much faster.
+
+    The points that stay put are drawn once per set of moving points and camera, with the
+    point that wins each pixel; each hypothesis then splats only its moving points and takes
+    the pixels where they win (nearer, or as near and later: the rule of one z-buffer of all).
+    """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    mov = np.asarray(moving, bool).reshape(-1)
-    art = pts.copy()
-    if mov.any():
-        art[mov] = apply_motion(pts[mov], motion)
-    label, depth = _zbuffer(art, mov, pose, size, window)
-    rest_label = (rest if rest is not None else _zbuffer(pts, mov, pose, size, window))[0]
-    out = np.zeros((4, size, size), np.float32)
-    out[0] = label == 2
-    out[1] = label == 1
-    out[2] = np.where(label > 0, 1.0 + (pose.distance - depth), 0.0)
-    out[3] = rest_label == 2
+    out = np.zeros((len(hypotheses), 4, size, size), np.float32)
+    groups = {}
+    for k, (moving, motion, pose) in enumerate(hypotheses):
+        mov = np.asarray(moving, bool).reshape(-1)
+        groups.setdefault((mov.tobytes(), pose), (mov, pose, []))[2].append((k, motion))
+    rest_of = {}
+    for mov, pose, members in groups.values():
+        if pose not in rest_of:
+            rest_of[pose] = _projected(pts, pose, size, window)
+        uv, depth = rest_of[pose]
+        still, moved = np.flatnonzero(~mov), np.flatnonzero(mov)
+        static = _Layer(uv[still], depth[still], still, size)
+        rest = static.under(_Layer(uv[moved], depth[moved], moved, size))
+        if len(moved):
+            art = np.stack([apply_motion(pts[moved], motion) for _, motion in members])
+            m_uv, m_depth = _projected(art.reshape(-1, 3), pose, size, window)
+            layers = _Layer.batch(m_uv.reshape(len(members), -1, 2), m_depth.reshape(len(members), -1), moved, size)
+        else:
+            layers = [None] * len(members)
+        for (k, _), layer in zip(members, layers):
+            label, near = static.under(layer) if layer is not None else static.alone()
+            out[k, 0] = label == 2
+            out[k, 1] = label == 1
+            out[k, 2] = np.where(label > 0, 1.0 + (pose.distance - near), 0.0)
+            out[k, 3] = rest[0] == 2
     return out
 
 
-def rest_buffers(points, moving, pose: CameraPose, size: int = VIEW_SIZE, window: Window = Window()) -> tuple:
-    """The rest state's (labels, depth) at ``pose``, for :func:`draw_hypothesis` ``rest``."""
-    return _zbuffer(np.asarray(points, dtype=np.float64).reshape(-1, 3), moving, pose, size, window)
+class _Layer:
+    """The winners of a z-buffer of some points (:func:`render_compare.splat_winners`): per
+    pixel the index of the winning point (-1: none) and its depth."""
+
+    def __init__(self, uv, depth, index, size: int, winner=None):
+        self.size = size
+        self.index = np.asarray(index, np.int64)
+        self.depth = np.asarray(depth, np.float32)
+        self.winner = splat_winners(uv, self.depth, size, SPLAT) if winner is None else winner
+
+    @classmethod
+    def batch(cls, uv, depth, index, size: int) -> list:
+        """One layer per render of ``uv`` (R, M, 2) / ``depth`` (R, M), the same points ``index`` (M,)."""
+        winners = splat_winners(uv, depth, size, SPLAT)
+        return [cls(None, d, index, size, winner=w) for d, w in zip(depth, winners)]
+
+    def _of_pixels(self):
+        on = self.winner >= 0
+        w = np.where(on, self.winner, 0)
+        return on, self.index[w] if len(self.index) else w, self.depth[w] if len(self.depth) else w * 0.0
+
+    def alone(self) -> tuple:
+        """(size, size) labels (1 where a point of this layer wins, else 0) and float32 depth."""
+        on, _, depth = self._of_pixels()
+        return on.astype(np.int8), np.where(on, depth, 0.0).astype(np.float32)
+
+    def under(self, top) -> tuple:
+        """(labels, depth) of this layer (label 1) and ``top`` (label 2) in one z-buffer."""
+        s_on, s_index, s_depth = self._of_pixels()
+        t_on, t_index, t_depth = top._of_pixels()
+        wins = t_on & (~s_on | (t_depth < s_depth) | ((t_depth == s_depth) & (t_index > s_index)))
+        label = np.where(wins, 2, np.where(s_on, 1, 0)).astype(np.int8)
+        return label, np.where(wins, t_depth, np.where(s_on, s_depth, 0.0)).astype(np.float32)
 
 
 def photo_view(image, size: int = VIEW_SIZE, window: Window = Window()) -> np.ndarray:

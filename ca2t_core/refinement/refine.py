@@ -37,9 +37,13 @@ from .render_compare import (
     ArticulatedScene,
     Targets,
     View,
+    best_of_sweep,
     default_magnitudes,
+    initial_margins,
     magnitude_sweep,
     refine_view,
+    score_views,
+    sweep_views,
 )
 from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
 
@@ -288,13 +292,17 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
                                                max_points=settings.scene_points, distance=distance,
                                                part_weight=settings.part_weight)
         return scenes[id(hyp)]
-    for hyp in hyps:
-        scene = scene_of(hyp)
-        start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,
-                     scene.initial_margin(pose, hyp.motion.magnitude), hyp.motion.magnitude)
+    # The screening: every hypothesis' magnitude sweep, all rendered in one batch.
+    margins = initial_margins([(scene_of(hyp), pose, hyp.motion.magnitude) for hyp in hyps])
+    sweeps = []
+    for hyp, margin in zip(hyps, margins):
         hyp.extra["network_magnitude"] = hyp.motion.magnitude
-        view, score, _ = magnitude_sweep(scene, start, default_magnitudes(hyp.motion.type, hyp.motion.magnitude),
-                                         keep=hyp.motion.magnitude, gain=gain)
+        start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov, float(margin), hyp.motion.magnitude)
+        sweeps.append(sweep_views(start, default_magnitudes(hyp.motion.type, hyp.motion.magnitude)))
+    scores = score_views([(scene_of(hyp), view) for hyp, views in zip(hyps, sweeps) for view in views])
+    ends = np.cumsum([len(views) for views in sweeps])
+    for hyp, views, end in zip(hyps, sweeps, ends):
+        view, score, _ = best_of_sweep(views, scores[end - len(views):end], keep=hyp.motion.magnitude, gain=gain)
         hyp.extra["view"], hyp.render_score = view, score
         hyp.score = score - prior_weight * hyp.prior
     hyps.sort(key=lambda hyp: -hyp.score)
@@ -352,29 +360,28 @@ def critic_rank(critic, image, points, labels, hyps: list,
     hypothesis' score is the critic's best logit over them (that magnitude is kept, in
     ``extra["critic"]``) plus the weighted mask score less the weighted prior. The rest follow,
     in render-and-compare's order."""
-    from .hypothesis_view import draw_hypothesis, object_window, photo_view, rest_buffers
+    from .hypothesis_view import draw_hypotheses, object_window, photo_view
     if not hyps:
         return hyps
     camera = hyps[0].pose
     window = object_window(points, camera)
     photo = photo_view(image, critic.config.size, window)
-    views, owner, mags = [], [], []
+    drawn, owner, mags = [], [], []
     checked, rest_of = hyps[:settings.critic_hypotheses], hyps[settings.critic_hypotheses:]
     hyps = checked
     for k, h in enumerate(hyps):
         mov = h.moving_parts[labels]
         if not mov.any():
             continue
-        rest = rest_buffers(points, mov, camera, critic.config.size, window)
         values = np.unique(np.concatenate([[h.motion.magnitude, h.extra.get("network_magnitude", h.motion.magnitude)],
                                            settings.critic_magnitudes(h.motion.type)]))
         for m in values:
             mm = abs(float(m))
-            motion = MotionParams(h.motion.type, h.motion.axis, h.motion.origin, mm)
-            views.append(draw_hypothesis(points, mov, motion, camera, critic.config.size, rest=rest, window=window))
+            drawn.append((mov, MotionParams(h.motion.type, h.motion.axis, h.motion.origin, mm), camera))
             owner.append(k)
             mags.append(mm)
-    scores = critic.score(photo, np.stack(views))
+    views = draw_hypotheses(points, drawn, critic.config.size, window)
+    scores = critic.score(photo, views)
     owner, mags = np.asarray(owner), np.asarray(mags)
     for k, h in enumerate(hyps):
         sel = np.flatnonzero(owner == k)

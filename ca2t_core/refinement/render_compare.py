@@ -24,14 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry.camera import CameraPose, fit_distance
+from ..geometry.camera import CameraPose, fit_distance, project_points
 from ..geometry.motion import PRISMATIC, MotionParams, apply_motion
 
 __all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "MAGNITUDE_STEP",
-           "MARGIN_BOUNDS", "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_SIZE",
-           "SCENE_POINTS", "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View",
-           "default_magnitudes", "downsample", "foreground_estimate", "magnitude_sweep", "mask_score",
-           "pattern_search", "refine_view", "render_masks", "soft_iou", "splat_labels"]
+           "MARGIN_BOUNDS", "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_SIZE", "SCENE_POINTS",
+           "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "best_of_sweep",
+           "default_magnitudes", "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep",
+           "mask_score", "pattern_search", "refine_view", "render_masks", "render_views", "score_views",
+           "soft_iou", "splat_labels", "splat_winners", "sweep_views"]
 
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
@@ -67,35 +68,99 @@ def splat_labels(uv, depth, moving, size: int, radius: int = SPLAT_RADIUS, by_de
     """(size, size) int8 labels (0 off, 1 static, 2 moving) of points at pixel coordinates ``uv``
     (N, 2) with ``depth`` (N,) and ``moving`` (N,) bool, and with ``with_depth`` the (size, size)
     float32 depth of the point that won each pixel (else None). ``by_depth=False`` skips the
-    depth order (any point may win a pixel: the silhouette alone)."""
-    ok = np.isfinite(uv).all(1) & (depth > 0)
-    # A splat of (radius + 1)^2 pixels starting at the nearest pixel corner: the silhouette
-    # grows by radius / 2 pixels at its edges on average. The map has a border of ``pad``
-    # pixels that takes every splat off the image (coordinates are clipped into it), so the
-    # writes need no bounds test.
-    pad = radius + 1
-    wide = size + 2 * pad
-    x = np.clip(np.floor(uv[ok, 0] - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
-    y = np.clip(np.floor(uv[ok, 1] - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
-    base = (y + pad) * wide + (x + pad)
-    value = np.where(np.asarray(moving, bool)[ok], 2, 1).astype(np.int8)
-    d = depth[ok]
-    if by_depth:
-        order = np.argsort(-d, kind="stable")   # far first: nearer points overwrite
-        base, value, d = base[order], value[order], d[order]
-    r = np.arange(0, radius + 1)
-    offsets = (r[:, None] * wide + r[None, :]).ravel()
-    idx = (base[:, None] + offsets[None]).ravel()
-    label = np.zeros(wide * wide, np.int8)
-    # Repeated indices: the last (nearest) write wins.
-    label[idx] = np.repeat(value, len(offsets))
-    crop = (slice(pad, pad + size), slice(pad, pad + size))
-    near = None
-    if with_depth:
-        near = np.zeros(wide * wide, np.float32)
-        near[idx] = np.repeat(d.astype(np.float32), len(offsets))
-        near = near.reshape(wide, wide)[crop]
-    return label.reshape(wide, wide)[crop], near
+    depth order (any point may win a pixel: the silhouette alone).
+
+    Leading axes are separate renders: ``uv`` (R, N, 2), ``depth`` (R, N) and ``moving`` (N,)
+    or (R, N) give (R, size, size) maps, the same as a call each and faster than R calls.
+    A pixel goes to the nearest point that covers it; of points at the same depth, to the later.
+    """
+    writes = _Writes(uv, depth, size, radius, by_depth)
+    moving = np.broadcast_to(np.asarray(moving, bool), writes.shape).reshape(-1)
+    value = np.where(moving[writes.point], 2, 1).astype(np.int8)
+    label = writes.scatter(value, np.int8, 0)
+    near = writes.scatter(writes.depth[writes.point].astype(np.float32), np.float32, 0) if with_depth else None
+    return label, near
+
+
+def splat_winners(uv, depth, size: int, radius: int = SPLAT_RADIUS) -> np.ndarray:
+    """(size, size) int64: the index (into the N points of ``uv`` (N, 2), ``depth`` (N,)) of the
+    point that wins each pixel under :func:`splat_labels`' rule, -1 where none does; leading
+    axes of ``uv`` and ``depth`` are renders, as there."""
+    writes = _Writes(uv, depth, size, radius, True)
+    return writes.scatter(writes.point % max(writes.shape[-1], 1), np.int64, -1)
+
+
+class _Writes:
+    """The pixel writes of a point splat: each point a square of (radius + 1)^2 pixels starting at
+    the pixel corner nearest to it, so the silhouette grows by radius / 2 pixels at its edges
+    on average. The maps have a border of ``pad`` pixels that takes every splat off the image
+    (coordinates are clipped into it), so the writes need no bounds test; each render has its
+    own map in one flat array. ``point``: flat indices of the points written (those in front of
+    the camera), far first when ``by_depth`` (nearer points overwrite)."""
+
+    def __init__(self, uv, depth, size: int, radius: int, by_depth: bool):
+        depth = np.asarray(depth)
+        self.shape = depth.shape
+        self.size, self.pad = size, radius + 1
+        n = depth.shape[-1] if depth.ndim else 1
+        self.depth = depth.reshape(-1)
+        uv = np.asarray(uv).reshape(-1, 2)
+        u, v = uv[:, 0], uv[:, 1]
+        ok = np.isfinite(u) & np.isfinite(v) & (self.depth > 0)
+        self.point = np.arange(len(ok)) if ok.all() else np.flatnonzero(ok)
+        if len(self.point) < len(ok):
+            u, v = u[self.point], v[self.point]
+        pad, wide = self.pad, size + 2 * self.pad
+        self.wide = wide
+        x = np.clip(np.floor(u - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
+        y = np.clip(np.floor(v - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
+        base = (self.point // max(n, 1)) * (wide * wide) + (y + pad) * wide + (x + pad)
+        if by_depth:
+            order = _far_first(self.depth[self.point], self.point // max(n, 1))
+            base, self.point = base[order], self.point[order]
+        r = np.arange(0, radius + 1)
+        offsets = (r[:, None] * wide + r[None, :]).ravel()
+        idx = np.empty((len(base), len(offsets)), np.int64)
+        for k, o in enumerate(offsets):
+            idx[:, k] = base + o
+        self.idx, self.per_point = idx.reshape(-1), len(offsets)
+
+    def scatter(self, values, dtype, empty) -> np.ndarray:
+        """(..., size, size) maps of ``values`` (one per written point, in ``point``'s order),
+        ``empty`` where no point writes; repeated indices: the last (nearest) write wins."""
+        renders = int(np.prod(self.shape[:-1])) if len(self.shape) > 1 else 1
+        out = np.full(renders * self.wide * self.wide, empty, dtype)
+        rep = np.empty((len(values), self.per_point), dtype)
+        rep[:] = np.asarray(values, dtype)[:, None]
+        out[self.idx] = rep.reshape(-1)
+        pad, size = self.pad, self.size
+        out = out.reshape(-1, self.wide, self.wide)[:, pad:pad + size, pad:pad + size]
+        return out.reshape(self.shape[:-1] + (size, size))
+
+
+def _far_first(depth, render) -> np.ndarray:
+    """The order of points by render, then far to near, then by index: the order of a stable
+    sort of ``-depth`` within each render. ``render`` (M,) ascending render ids of ``depth`` (M,) > 0.
+
+    Stable sorts are slow here (timsort); the unstable SIMD sorts are several times faster. A
+    float32 depth makes one int64 key of (depth, index) that no two points share; a
+    float64 depth is sorted per render and a stable sort taken only where two depths are equal.
+    """
+    m = len(depth)
+    if depth.dtype == np.float32 and m < 2 ** 32:
+        # Positive float32s order as their bit patterns do: 31 bits of far-first depth, then the
+        # index (points of other renders write other maps, so their order among them is free).
+        far = (np.int64(0x7FFFFFFF) - depth.view(np.int32)).astype(np.int64)
+        return np.sort((far << 32) | np.arange(m, dtype=np.int64)) & np.int64(2 ** 32 - 1)
+    cuts = np.flatnonzero(np.diff(render)) + 1
+    orders = []
+    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [m]])):
+        key = -depth[lo:hi]
+        order = np.argsort(key)
+        if (key[order[1:]] == key[order[:-1]]).any():
+            order = np.argsort(key, kind="stable")
+        orders.append(order + lo)
+    return np.concatenate(orders) if orders else np.zeros(0, np.int64)
 
 
 def downsample(mask, size: int = RENDER_SIZE) -> np.ndarray:
@@ -226,6 +291,7 @@ class ArticulatedScene:
         self.size = size
         self.evaluations = 0
         self._cache = None
+        self._moving_index = None
         self.distance = distance   # a known camera distance (the true camera's) instead of the framing
         self.part_weight = part_weight
 
@@ -234,10 +300,17 @@ class ArticulatedScene:
         renders one magnitude many times)."""
         if self._cache is not None and self._cache[0] == magnitude:
             return self._cache[1]
+        if self._moving_index is None:
+            self._moving_index = np.flatnonzero(self.moving)
+            still = np.linalg.norm(self.points[~self.moving], axis=1)
+            self._still_radius = float(still.max()) if len(still) else -np.inf
         p = self.points.copy()
         m = MotionParams(self.motion.type, self.motion.axis, self.motion.origin, magnitude)
-        p[self.moving] = apply_motion(p[self.moving], m)
-        self._cache = (magnitude, p, float(np.linalg.norm(p, axis=1).max()))
+        moved = apply_motion(self.points[self._moving_index], m)
+        p[self._moving_index] = moved
+        # The largest distance from the centre: the body's is the same at every magnitude.
+        radius = max(self._still_radius, float(np.linalg.norm(moved, axis=1).max()) if len(moved) else -np.inf)
+        self._cache = (magnitude, p, radius)
         return p
 
     def pose(self, view: View, articulated=None) -> CameraPose:
@@ -250,20 +323,55 @@ class ArticulatedScene:
         return CameraPose(view.azimuth, view.elevation, view.inplane, view.fov, distance)
 
     def score(self, view: View) -> float:
-        self.evaluations += 1
-        pts = self.articulated(view.magnitude)
-        sil, part = render_masks(pts, self.moving, self.pose(view), self.size,
-                                 with_part=self.targets.part is not None)
-        return mask_score(sil, part, self.targets.object, self.targets.part, self.part_weight)
+        return float(score_views([(self, view)])[0])
+
+    def scores(self, views) -> np.ndarray:
+        """(len(views),) :meth:`score` of each of ``views``, rendered in one batch."""
+        return score_views([(self, view) for view in views])
 
     def initial_margin(self, pose: CameraPose, magnitude: float) -> float:
         """The margin whose silhouette has the target's area (apparent size ~ 1 / margin)."""
-        view = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov, 1.0, magnitude)
-        sil, _ = render_masks(self.articulated(magnitude), self.moving, self.pose(view), self.size)
-        target = float(self.targets.object.sum())
-        if target <= 0 or sil.sum() == 0:
-            return 1.1
-        return float(np.clip(np.sqrt(sil.sum() / target), *MARGIN_BOUNDS))
+        return float(initial_margins([(self, pose, magnitude)])[0])
+
+
+def render_views(pairs, with_part: bool = True) -> np.ndarray:
+    """(R, size, size) int8 labels (0 off, 1 static, 2 visible moving part) of R (scene, view)
+    ``pairs``, scenes of one photo (the same size and number of points), in one batch; the
+    depth order only ``with_part``."""
+    if not pairs:
+        return np.zeros((0, 0, 0), np.int8)
+    size = pairs[0][0].size
+    points, moving, poses = [], [], []
+    for scene, view in pairs:
+        scene.evaluations += 1
+        points.append(scene.articulated(view.magnitude))
+        poses.append(scene.pose(view))
+        moving.append(scene.moving)
+    uv, depth = project_points(poses, np.stack(points), size, size)
+    return splat_labels(uv, depth, np.stack(moving), size, by_depth=with_part)[0]
+
+
+def score_views(pairs) -> np.ndarray:
+    """(R,) mask scores (:func:`mask_score`) of R (scene, view) ``pairs`` against their scenes'
+    targets, rendered in one batch: the same numbers as a :meth:`ArticulatedScene.score` each."""
+    if not pairs:
+        return np.zeros(0)
+    with_part = pairs[0][0].targets.part is not None
+    labels = render_views(pairs, with_part)
+    return np.array([mask_score(label > 0, label == 2 if with_part else None, scene.targets.object,
+                                scene.targets.part, scene.part_weight) for label, (scene, _) in zip(labels, pairs)])
+
+
+def initial_margins(items) -> np.ndarray:
+    """Per (scene, pose, magnitude) of ``items``: the margin whose silhouette has the target's
+    area (apparent size ~ 1 / margin), 1.1 where either is empty."""
+    views = [(scene, View(pose.azimuth, pose.elevation, pose.inplane, pose.fov, 1.0, magnitude))
+             for scene, pose, magnitude in items]
+    out = []
+    for label, (scene, _) in zip(render_views(views, with_part=False), views):
+        area, target = float((label > 0).sum()), float(scene.targets.object.sum())
+        out.append(1.1 if target <= 0 or area == 0 else float(np.clip(np.sqrt(area / target), *MARGIN_BOUNDS)))
+    return np.array(out)
 
 
 def _clip(x, motion_type: str) -> np.ndarray:
@@ -316,11 +424,21 @@ def magnitude_sweep(scene: ArticulatedScene, view: View, values, keep: float = N
     """The best of ``values`` as the magnitude at a fixed camera; returns (View, score, score at
     ``keep``). With ``keep`` (one of ``values``, the network's magnitude), another value wins
     only when it scores at least ``gain`` more."""
-    best, kept = (view, -np.inf), None
-    for m in values:
-        v = View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m))
-        s = scene.score(v)
-        if keep is not None and abs(float(m) - abs(keep)) < 1e-12:
+    views = sweep_views(view, values)
+    return best_of_sweep(views, scene.scores(views), keep, gain)
+
+
+def sweep_views(view: View, values) -> list:
+    """``view`` at each magnitude of ``values``: the views of a :func:`magnitude_sweep`."""
+    return [View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m)) for m in values]
+
+
+def best_of_sweep(views, scores, keep: float = None, gain: float = 0.0) -> tuple:
+    """:func:`magnitude_sweep`'s answer from its ``views`` and their ``scores``."""
+    best, kept = (views[0], -np.inf), None
+    for v, s in zip(views, scores):
+        s = float(s)
+        if keep is not None and abs(v.magnitude - abs(keep)) < 1e-12:
             kept = (v, s)
         if s > best[1]:
             best = (v, s)
