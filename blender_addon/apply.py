@@ -277,16 +277,31 @@ _ATTRIBUTE_LAYOUT = {
 }
 
 
+def _rows(a: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``a[index]`` for a C-contiguous (N, k) array, gathered as whole rows (one k-item block
+    each) instead of item by item: the same bytes, several times faster."""
+    a = np.ascontiguousarray(a)
+    block = np.dtype((np.void, a.dtype.itemsize * a.shape[1]))
+    return a.view(block).reshape(-1)[index].view(a.dtype).reshape(-1, a.shape[1])
+
+
 def _mesh_subset_arrays(mesh, keep, name, topology=None):
-    co, corner_vert, corner_edge, edge_verts, _, loop_total = topology or _topology(mesh)
+    co, corner_vert, corner_edge, edge_verts, loop_start, loop_total = topology or _topology(mesh)
     keep = np.asarray(keep, bool)
-    loops = np.flatnonzero(np.repeat(keep, loop_total))
-    verts, vert_new = renumbered(corner_vert[loops], len(co))
-    edges, edge_new = renumbered(corner_edge[loops], len(edge_verts))
-    vmap = np.full(len(co), -1, np.int64)
-    vmap[verts] = np.arange(len(verts))
     polys = np.flatnonzero(keep)
     totals = loop_total[polys]
+    if len(totals) and (totals == 3).all() and np.array_equal(loop_start[polys], 3 * polys):
+        loops = np.empty((len(polys), 3), np.int64)   # triangles in order: their corners directly
+        for k in range(3):
+            loops[:, k] = 3 * polys + k
+        loops = loops.reshape(-1)
+    else:
+        loops = np.flatnonzero(np.repeat(keep, loop_total))
+    # int32 throughout: what foreach_set takes, without a copy to convert.
+    verts, vert_new = renumbered(corner_vert[loops], len(co), np.int32)
+    edges, edge_new = renumbered(corner_edge[loops], len(edge_verts), np.int32)
+    vmap = np.full(len(co), -1, np.int32)
+    vmap[verts] = np.arange(len(verts), dtype=np.int32)
 
     out = bpy.data.meshes.new(name)
     out.vertices.add(len(verts))
@@ -294,10 +309,10 @@ def _mesh_subset_arrays(mesh, keep, name, topology=None):
     out.loops.add(len(loops))
     out.polygons.add(len(polys))
     a = out.attributes
-    a["position"].data.foreach_set("vector", co[verts].ravel())
-    a[".edge_verts"].data.foreach_set("value", vmap[edge_verts[edges]].astype(np.int32).ravel())
-    a[".corner_vert"].data.foreach_set("value", vert_new.astype(np.int32))
-    a[".corner_edge"].data.foreach_set("value", edge_new.astype(np.int32))
+    a["position"].data.foreach_set("vector", _rows(co, verts).ravel())
+    a[".edge_verts"].data.foreach_set("value", vmap[_rows(edge_verts, edges)].ravel())
+    a[".corner_vert"].data.foreach_set("value", vert_new)
+    a[".corner_edge"].data.foreach_set("value", edge_new)
     out.polygons.foreach_set("loop_start", (np.cumsum(totals) - totals).astype(np.int32))
     index = {"POINT": verts, "EDGE": edges, "FACE": polys, "CORNER": loops}
     for attr in mesh.attributes:

@@ -118,3 +118,32 @@ def test_far_from_the_origin_transfers_like_at_the_origin(files):
     tol = 2 * float(np.spacing(np.float32(1e6)))
     np.testing.assert_allclose(far["pivot"], near["pivot"], atol=tol)
     assert S.same_point_sets(far["rest"], near["rest"], atol=tol)
+
+
+@pytest.mark.parametrize("quads", [False, True])
+def test_the_array_split_keeps_each_kept_polygon_corner_for_corner(quads):
+    """The split's array path (a direct corner list for triangle meshes, whole-row gathers of
+    positions and edges) against the source mesh: the kept polygons, in order, with the same
+    corner positions, every edge joining two corners of the part, and no stray vertices."""
+    from blender_addon import apply
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=12, y_subdivisions=9, size=2.0)
+    mesh = bpy.context.active_object.data
+    if not quads:
+        mesh.polygons.foreach_set("select", np.ones(len(mesh.polygons), bool))
+        bpy.ops.object.mode_set(mode="EDIT")
+        bpy.ops.mesh.select_all(action="SELECT")
+        bpy.ops.mesh.quads_convert_to_tris()
+        bpy.ops.object.mode_set(mode="OBJECT")
+        mesh = bpy.context.active_object.data
+    keep = np.random.default_rng(4).random(len(mesh.polygons)) < 0.4
+    part = apply._mesh_subset_arrays(mesh, keep, "part")
+    kept = [p for p, k in zip(mesh.polygons, keep) if k]
+    assert len(part.polygons) == len(kept)
+    for p, q in zip(kept, part.polygons):
+        assert [tuple(mesh.vertices[i].co) for i in p.vertices] == [tuple(part.vertices[i].co) for i in q.vertices]
+    used = {i for q in part.polygons for i in q.vertices}
+    assert used == set(range(len(part.vertices)))
+    polygon_edges = {frozenset(e) for q in part.polygons for e in q.edge_keys}
+    assert {frozenset(e.vertices) for e in part.edges} == polygon_edges
+    bpy.data.meshes.remove(part)

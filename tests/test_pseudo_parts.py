@@ -99,6 +99,27 @@ def test_connected_labels_long_chain():
     np.testing.assert_array_equal(labels, [0, 0, 2, 2, 4, 4])
 
 
+def test_connected_labels_are_the_smallest_node_of_each_component():
+    """Against label propagation (each node takes the smallest label among itself and its
+    neighbours until nothing changes), on random graphs dense and sparse, with loops and repeats."""
+    def propagated(n, a, b):
+        label = np.arange(n)
+        while True:
+            new = label.copy()
+            np.minimum.at(new, a, label[b])
+            np.minimum.at(new, b, label[a])
+            if np.array_equal(new, label):
+                return label
+            label = new
+    rng = np.random.default_rng(5)
+    for n in (1, 7, 300, 5000):
+        for trial in range(6):
+            m = int(rng.integers(0, 2 * n))
+            a = rng.integers(0, n, m)
+            b = np.minimum(a + rng.integers(0, 4, m), n - 1) if trial % 2 else rng.integers(0, n, m)
+            np.testing.assert_array_equal(connected_labels(n, a, b), propagated(n, a, b))
+
+
 def test_one_million_faces_are_grouped_box_by_box():
     # 83,334 separate split-vertex boxes of 12 faces: 1M faces, 3M vertices (its time is
     # benchmarks/pseudo_parts.py's, not a test's).
@@ -120,6 +141,10 @@ def test_renumbered_is_np_unique_without_the_sort():
     expected_values, expected_inverse = np.unique(ids, return_inverse=True)
     np.testing.assert_array_equal(values, expected_values)
     np.testing.assert_array_equal(inverse, expected_inverse)
+    values32, inverse32 = renumbered(ids, 50, np.int32)
+    assert inverse32.dtype == np.int32
+    np.testing.assert_array_equal(values32, expected_values)
+    np.testing.assert_array_equal(inverse32, expected_inverse)
 
 
 def test_areas_given_by_the_caller_are_used_and_checked():

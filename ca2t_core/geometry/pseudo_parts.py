@@ -62,19 +62,22 @@ def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     parent = np.arange(n, dtype=np.int64)
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
+    # Every node starts as its own root, so the first round hooks the edges' own ends. A root
+    # is only ever hooked under a smaller one, so no cycle can form and each component ends at
+    # its smallest node, whatever order the hooks took.
+    ra, rb = a, b
     while len(a):
-        ra, rb = parent[a], parent[b]
-        keep = ra != rb
-        if not keep.any():
-            break
-        a, b, ra, rb = a[keep], b[keep], ra[keep], rb[keep]
-        # hook the larger root under the smaller; roots only, so no cycles can form
         np.minimum.at(parent, np.maximum(ra, rb), np.minimum(ra, rb))
         while True:  # pointer jumping until every node points at its root
             grand = parent[parent]
             if np.array_equal(grand, parent):
                 break
             parent = grand
+        ra, rb = parent[a], parent[b]
+        open_ = np.flatnonzero(ra != rb)
+        if not len(open_):
+            break
+        a, b, ra, rb = a[open_], b[open_], ra[open_], rb[open_]
     return parent
 
 
@@ -84,13 +87,15 @@ def _box_distance(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndar
     return np.linalg.norm(d, axis=2)
 
 
-def renumbered(ids: np.ndarray, n: int):
+def renumbered(ids: np.ndarray, n: int, dtype=np.int64):
     """(the distinct values of ``ids`` (int, any shape, values in 0..n-1) in increasing order,
-    each id's position among them): ``np.unique(ids, return_inverse=True)`` in linear time, by
-    a mask and a count instead of a sort."""
+    each id's position among them, as ``dtype``): ``np.unique(ids, return_inverse=True)`` in
+    linear time, by a mask and a count instead of a sort."""
     present = np.zeros(n, bool)
     present[ids] = True
-    return np.flatnonzero(present), (np.cumsum(present) - 1)[ids]
+    rank = np.cumsum(present, dtype=dtype)
+    rank -= 1
+    return np.flatnonzero(present), rank[ids]
 
 
 def pseudo_parts(vertices, faces, min_area_share: float = 0.002,

@@ -280,7 +280,9 @@ class Predictor:
         norm = Normalization.from_points(used_vertices)
         nv = norm.apply(v)
         rng = np.random.default_rng(seed)
-        areas = areas_of(nv, f)  # once: the three samplings below all weigh the faces by area
+        # Once: the three samplings below all weigh the faces by area. The normalization is one
+        # scale and a shift, so the caller's areas weigh them the same.
+        areas = areas_of(nv, f) if face_areas is None else np.asarray(face_areas, dtype=np.float64).reshape(-1)
         shape, shape_labels = sample_labeled(nv, f, parts, self.config.shape_points, rng, areas)
         n_parts = int(parts.max()) + 1
         if n_parts == 1:
@@ -367,7 +369,7 @@ def _check_mesh(vertices, faces):
                          "triangulate the mesh first")
     if not np.issubdtype(f.dtype, np.integer):
         raise InputError(f"faces must be integer vertex indices, got {f.dtype}")
-    f = f.astype(np.int64)
+    f = f.astype(np.int64, copy=False)
     if f.min() < 0 or f.max() >= len(v):
         raise InputError(f"faces index vertices up to {f.max()} but there are only {len(v)} vertices")
     used = np.zeros(len(v), bool)  # the vertices the faces use, in index order (np.unique without the sort)

@@ -28,7 +28,7 @@ from ..geometry.camera import CameraPose, fit_distance, project_points
 from ..geometry.motion import PRISMATIC, MotionParams, apply_motion
 
 __all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "MAGNITUDE_STEP",
-           "MARGIN_BOUNDS", "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_SIZE", "SCENE_POINTS",
+           "MARGIN_BOUNDS", "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_BATCH", "RENDER_SIZE", "SCENE_POINTS",
            "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "best_of_sweep",
            "default_magnitudes", "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep",
            "mask_score", "pattern_search", "refine_view", "render_masks", "render_views", "score_views",
@@ -37,6 +37,7 @@ __all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "M
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
 SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)
+RENDER_BATCH = 16           # views rendered together: larger batches leave the CPU's caches
 MASK_CONFIDENCE = 0.8       # a target mask is used only when some pixel of it reaches this value
 # The moving-part IoU's weight next to the silhouette's (the default of RefineSettings.part_weight,
 # which says how it was chosen).
@@ -336,19 +337,22 @@ class ArticulatedScene:
 
 def render_views(pairs, with_part: bool = True) -> np.ndarray:
     """(R, size, size) int8 labels (0 off, 1 static, 2 visible moving part) of R (scene, view)
-    ``pairs``, scenes of one photo (the same size and number of points), in one batch; the
-    depth order only ``with_part``."""
+    ``pairs``, scenes of one photo (the same size and number of points), in batches of
+    :data:`RENDER_BATCH`; the depth order only ``with_part``."""
     if not pairs:
         return np.zeros((0, 0, 0), np.int8)
     size = pairs[0][0].size
-    points, moving, poses = [], [], []
-    for scene, view in pairs:
-        scene.evaluations += 1
-        points.append(scene.articulated(view.magnitude))
-        poses.append(scene.pose(view))
-        moving.append(scene.moving)
-    uv, depth = project_points(poses, np.stack(points), size, size)
-    return splat_labels(uv, depth, np.stack(moving), size, by_depth=with_part)[0]
+    out = []
+    for lo in range(0, len(pairs), RENDER_BATCH):
+        points, moving, poses = [], [], []
+        for scene, view in pairs[lo:lo + RENDER_BATCH]:
+            scene.evaluations += 1
+            points.append(scene.articulated(view.magnitude))
+            poses.append(scene.pose(view))
+            moving.append(scene.moving)
+        uv, depth = project_points(poses, np.stack(points), size, size)
+        out.append(splat_labels(uv, depth, np.stack(moving), size, by_depth=with_part)[0])
+    return np.concatenate(out)
 
 
 def score_views(pairs) -> np.ndarray:
