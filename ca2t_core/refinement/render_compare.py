@@ -27,12 +27,12 @@ import numpy as np
 from ..geometry.camera import CameraPose, fit_distance, project_points
 from ..geometry.motion import PRISMATIC, MotionParams, apply_motion
 
-__all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "MAGNITUDE_STEP",
-           "MARGIN_BOUNDS", "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_BATCH", "RENDER_SIZE", "SCENE_POINTS",
-           "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "best_of_sweep",
-           "default_magnitudes", "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep",
-           "mask_score", "pattern_search", "refine_view", "render_masks", "render_views", "score_views",
-           "soft_iou", "splat_labels", "splat_winners", "sweep_views"]
+__all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "MAGNITUDE_STEP", "MARGIN_BOUNDS",
+           "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_BATCH", "RENDER_SIZE", "SCENE_POINTS",
+           "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "best_of_sweep", "default_magnitudes",
+           "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep", "mask_score",
+           "pattern_search", "refine_view", "render_masks", "render_views", "score_views", "soft_iou",
+           "splat_labels", "splat_winners", "sweep_views"]
 
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
