@@ -24,7 +24,7 @@ on one core).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -40,8 +40,7 @@ from .render_compare import (
     best_of_sweep,
     default_magnitudes,
     initial_margins,
-    magnitude_sweep,
-    refine_view,
+    refine_views,
     score_views,
     sweep_views,
 )
@@ -307,22 +306,28 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
         hyp.score = score - prior_weight * hyp.prior
     hyps.sort(key=lambda hyp: -hyp.score)
     finalists = [hyp for hyp in hyps[:settings.finalists] if hyp.score >= hyps[0].score - settings.finalist_margin]
-    for rank, hyp in enumerate(finalists):
-        evals = settings.final_evals + (settings.polish_evals if rank == 0 else 0)
-        scene = scene_of(hyp)
-        view, score = refine_view(scene, hyp.extra["view"], camera=not fixed_camera, max_evals=evals)
-        # The magnitude again at that camera: a sweep (the search only steps locally), then steps.
-        network_magnitude = hyp.extra["network_magnitude"]
-        values = np.append(default_magnitudes(hyp.motion.type, network_magnitude), view.magnitude)
-        view, score, _ = magnitude_sweep(scene, view, values)
-        view, score = refine_view(scene, view, camera=False, max_evals=settings.magnitude_evals)
-        if abs(view.magnitude - network_magnitude) > 1e-9:
-            # The camera found here, at the network's magnitude: the other magnitude stays only
-            # when it explains the photo clearly better.
-            at_network = View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, network_magnitude)
-            score_at_network = scene.score(at_network)
-            if score - score_at_network < gain:
-                view, score = at_network, score_at_network
+    # The finalists' searches, stage by stage, each stage's renders batched across them.
+    searched = refine_views([(scene_of(hyp), hyp.extra["view"],
+                              settings.final_evals + (settings.polish_evals if rank == 0 else 0))
+                             for rank, hyp in enumerate(finalists)], camera=not fixed_camera)
+    # The magnitude again at that camera: a sweep (the search only steps locally), then steps.
+    sweeps = [sweep_views(view, np.append(default_magnitudes(hyp.motion.type, hyp.extra["network_magnitude"]),
+                                          view.magnitude)) for hyp, (view, _) in zip(finalists, searched)]
+    scores = score_views([(scene_of(hyp), view) for hyp, views in zip(finalists, sweeps) for view in views])
+    ends = np.cumsum([len(views) for views in sweeps])
+    swept = [best_of_sweep(views, scores[end - len(views):end])[0] for views, end in zip(sweeps, ends)]
+    polished = refine_views([(scene_of(hyp), view, settings.magnitude_evals) for hyp, view in zip(finalists, swept)],
+                            camera=False)
+    # The camera found, at the network's magnitude: another magnitude stays only when it
+    # explains the photo clearly better.
+    moved = [k for k, (hyp, (view, _)) in enumerate(zip(finalists, polished))
+             if abs(view.magnitude - hyp.extra["network_magnitude"]) > 1e-9]
+    at_network = {k: replace(polished[k][0], magnitude=finalists[k].extra["network_magnitude"]) for k in moved}
+    network_scores = score_views([(scene_of(finalists[k]), at_network[k]) for k in moved])
+    for k, score_at_network in zip(moved, network_scores):
+        if polished[k][1] - score_at_network < gain:
+            polished[k] = (at_network[k], float(score_at_network))
+    for hyp, (view, score) in zip(finalists, polished):
         hyp.extra["view"], hyp.render_score = view, score
         hyp.score = hyp.render_score - prior_weight * hyp.prior
     hyps.sort(key=lambda hyp: -hyp.score)

@@ -31,8 +31,8 @@ __all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "M
            "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_BATCH", "RENDER_SIZE", "SCENE_POINTS",
            "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "best_of_sweep", "default_magnitudes",
            "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep", "mask_score",
-           "pattern_search", "refine_view", "render_masks", "render_views", "score_views", "soft_iou",
-           "splat_labels", "splat_winners", "sweep_views"]
+           "pattern_search", "pattern_steps", "refine_views", "refine_view", "render_masks", "render_views",
+           "score_views", "soft_iou", "splat_labels", "splat_winners", "sweep_views"]
 
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
@@ -391,16 +391,33 @@ def pattern_search(f, x0, steps, free, min_scale: float = 0.125, max_evals: int 
     """Maximise ``f`` by coordinate steps: try +/- ``steps[i]`` on each ``free`` coordinate, take
     the first that improves, halve all steps when none does, stop below ``min_scale`` or after
     ``max_evals`` calls. Returns (x, f(x))."""
+    search = pattern_steps(x0, steps, free, min_scale, max_evals)
+    try:
+        ask = next(search)
+        while True:
+            ask = search.send([f(x) for x in ask])
+    except StopIteration as done:
+        return done.value
+
+
+def pattern_steps(x0, steps, free, min_scale: float = 0.125, max_evals: int = 150):
+    """:func:`pattern_search` as a generator, so that several searches can share batched
+    renders: it yields the points it needs next (a coordinate's + and - step together, the
+    - one asked for ahead: it is used only when the + one does not improve) and is sent their
+    values; it returns (x, f(x)), the very path and answer of :func:`pattern_search`."""
     x = np.asarray(x0, dtype=np.float64)
-    fx = f(x)
+    fx = (yield [x])[0]
     scale, evals = 1.0, 1
     while scale >= min_scale and evals < max_evals:
         improved = False
         for i in free:
+            trials = []
             for s in (1.0, -1.0):
                 y = x.copy()
                 y[i] += s * steps[i] * scale
-                fy = f(y)
+                trials.append(y)
+            values = yield trials
+            for y, fy in zip(trials, values):
                 evals += 1
                 if fy > fx + 1e-9:
                     x, fx, improved = y, fy, True
@@ -413,14 +430,33 @@ def pattern_search(f, x0, steps, free, min_scale: float = 0.125, max_evals: int 
 def refine_view(scene: ArticulatedScene, view: View, camera: bool = True, magnitude: bool = True,
                 max_evals: int = 150):
     """Local search from ``view`` over the camera and/or the magnitude; returns (View, score)."""
-    t = scene.motion.type
-    steps = np.concatenate([CAMERA_STEPS, [MAGNITUDE_STEP[t]]])
-    free = ([0, 1, 2, 3, 4] if camera else []) + ([5] if magnitude else [])
+    return refine_views([(scene, view, max_evals)], camera, magnitude)[0]
 
-    def f(x):
-        return scene.score(View.of(_clip(x, t)))
-    x, fx = pattern_search(f, _clip(view.vector(), t), steps, free, max_evals=max_evals)
-    return View.of(_clip(x, t)), fx
+
+def refine_views(searches, camera: bool = True, magnitude: bool = True) -> list:
+    """:func:`refine_view` of each (scene, view, max_evals) of ``searches`` (scenes of one
+    photo), run side by side so that each round's renders of all of them form one batch; the
+    same (View, score) per search as one call each."""
+    running, results = [], [None] * len(searches)
+    for k, (scene, view, max_evals) in enumerate(searches):
+        t = scene.motion.type
+        steps = np.concatenate([CAMERA_STEPS, [MAGNITUDE_STEP[t]]])
+        free = ([0, 1, 2, 3, 4] if camera else []) + ([5] if magnitude else [])
+        search = pattern_steps(_clip(view.vector(), t), steps, free, max_evals=max_evals)
+        running.append((k, scene, t, search, next(search)))
+    while running:
+        pairs = [(scene, View.of(_clip(x, t))) for _, scene, t, _, ask in running for x in ask]
+        scores = score_views(pairs).tolist()
+        still, at = [], 0
+        for k, scene, t, search, ask in running:
+            values, at = scores[at:at + len(ask)], at + len(ask)
+            try:
+                still.append((k, scene, t, search, search.send(values)))
+            except StopIteration as done:
+                x, fx = done.value
+                results[k] = (View.of(_clip(x, t)), fx)
+        running = still
+    return results
 
 
 def magnitude_sweep(scene: ArticulatedScene, view: View, values, keep: float = None,
