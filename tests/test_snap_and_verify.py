@@ -201,17 +201,18 @@ def test_refinement_renders_a_bounded_number_of_views(cabinet, monkeypatch):
     points, labels = cabinet
     truth = MotionParams(REVOLUTE, [0, 0, 1], [RIGHT_HINGE, -0.31, 0.0], np.radians(50)).canonical()
     pose, obj_mask, part_mask = true_view(points, labels, 2, truth)
-    count, score = [0], render_compare.ArticulatedScene.score
+    count, render = [0], render_compare.render_views
 
-    def counted(self, view):
-        count[0] += 1
-        return score(self, view)
-    monkeypatch.setattr(render_compare.ArticulatedScene, "score", counted)
+    def counted(pairs, with_part=True):
+        count[0] += len(pairs)
+        return render(pairs, with_part)
+    monkeypatch.setattr(render_compare, "render_views", counted)
     guess = MotionParams(REVOLUTE, [0, 0, -1], [LEFT_HINGE, -0.31, 0.0], np.radians(35)).canonical()
     refine(points, labels, np.array([0.05, 0.6, 0.5]), np.array([False, True, False]), guess, 0.95,
            pose, object_mask=obj_mask, part_mask=part_mask, mode="full")
-    # every line of three part sets, each screened by a magnitude sweep, five finalists searched:
-    # ~0.3 ms each at 64 px and 2048 points on one core
+    # every line of three part sets, each screened by a magnitude sweep, five finalists searched
+    # (a step's - trial rendered with its + one): ~0.3 ms each at 64 px and 2048 points, batched
+    print("views rendered:", count[0])
     assert 0 < count[0] <= 1200
 
 
