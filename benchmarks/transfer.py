@@ -33,6 +33,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
+# Warm transfer goals, ms by face count, refinement off / on (on the machine they were set on).
+GOALS_MS = {100_000: {False: 500.0, True: 1000.0}, 1_000_000: {False: 1000.0, True: 1500.0}}
+
+
 def grid(lo, hi, n: int, axis: int):
     """A flat grid of 2 * n * n triangles spanning the box lo..hi, flat along ``axis``."""
     u = np.linspace(0.0, 1.0, n + 1)
@@ -91,6 +95,7 @@ def main(argv=None) -> int:
     # isort: split
     import addon_utils  # (only importable once bpy is)
 
+    from ca2t_core.geometry.sampling import face_areas
     from ca2t_core.model.predictor import DEFAULT_WEIGHTS, Predictor
     tmp = Path(tempfile.mkdtemp(prefix="ca2t_bench_"))
     checkpoint = args.checkpoint or (DEFAULT_WEIGHTS if DEFAULT_WEIGHTS.is_file() else
@@ -126,6 +131,7 @@ def main(argv=None) -> int:
         bpy.context.scene.ca2t.image_path = str(photo)
         bpy.context.scene.ca2t.refine = refine  # snap + render-and-compare after the network
         image = apply.load_image_array(str(photo))
+        areas = face_areas(v, f)    # the add-on hands its triangle areas to the Predictor, so this does too
         bpy.ops.object.ca2t_transfer()  # warm-up on this mesh
         totals, predicts = [], []
         for _ in range(args.repeat):
@@ -134,15 +140,16 @@ def main(argv=None) -> int:
             totals.append(time.perf_counter() - t0)
             # The network part alone, on the same arrays (the object sits at the origin).
             t0 = time.perf_counter()
-            predictor.predict(image, v, f, seed=0, refine=refine)
+            predictor.predict(image, v, f, seed=0, refine=refine, face_areas=areas)
             predicts.append(time.perf_counter() - t0)
         total, pred = statistics.median(totals) * 1e3, statistics.median(predicts) * 1e3
         print(f"{len(f):>9} {'on' if refine else 'off':>7} {total:>9.0f} {pred:>11.0f} "
               f"{max(total - pred, 0):>11.0f} {len(obj.ca2t.part.data.polygons):>11}", flush=True)
-        if abs(len(f) - 100_000) < 20_000:
-            goal = 1000.0 if refine else 500.0
-            print(f"  100k faces, refine {'on' if refine else 'off'}: total / goal ({goal:.0f} ms): "
-                  f"{total / goal:.2f}", flush=True)
+        for size, goals in GOALS_MS.items():
+            if abs(len(f) - size) < 0.2 * size:
+                goal = goals[refine]
+                print(f"  {size // 1000}k faces, refine {'on' if refine else 'off'}: total / goal ({goal:.0f} ms): "
+                      f"{total / goal:.2f}", flush=True)
     return 0
 
 

@@ -15,8 +15,11 @@ the object at about the same size whether the photo frames it tightly or from af
 window is the photo's, shared by every hypothesis of it.
 
 Drawn by point splatting with a z-buffer through :meth:`CameraPose.project` (the frame and
-in-plane sign of the dataset), as ``render_compare`` draws its masks; no Blender. About 0.5 ms
-per hypothesis at 64 px for 4096 points.
+in-plane sign of the dataset), as ``render_compare`` draws its masks; no Blender.
+:func:`draw_hypotheses` draws many in layers: the points that stay put once per set of moving
+parts and camera, then each hypothesis' moving points alone, merged pixel by pixel under the
+rule of one z-buffer of all: the same maps, and about a fifth of the time of drawing each
+hypothesis whole (the critic's ~240 drawings of a photo).
 """
 from __future__ import annotations
 

@@ -2,14 +2,16 @@
 
 - :func:`render_masks`: the object's silhouette and its visible moving part, by point splatting
   with a z-buffer, through :meth:`CameraPose.project` (so frame, in-plane sign and vertical fov
-  are those of the dataset). No Blender; about half a millisecond at 64 px for 2048 points.
+  are those of the dataset). No Blender. :func:`render_views` / :func:`score_views` render many
+  views in one batch (the numbers of a call each, a fraction of the Python overhead).
 - :func:`foreground_estimate`: a soft foreground from the photo alone, for models that predict
   no 2D masks: the background is a smooth colour field (quadratic in x, y) fitted robustly to the
   image border, and the foreground is where the photo departs from it.
 - :func:`mask_score`: soft IoU of the rendered silhouette with the target object mask, plus that
   of the visible moving part with the target part mask when one is given.
 - :func:`refine_view`: a local pattern search over the camera (azimuth, elevation, in-plane, FOV,
-  framing) and the motion's magnitude that maximises the score; :func:`magnitude_sweep` tries a
+  framing) and the motion's magnitude that maximises the score (:func:`refine_views`: several
+  searches side by side, each round's renders one batch); :func:`magnitude_sweep` tries a
   list of magnitudes at one camera (a new one must beat the network's by a given gain).
 
 Targets are (H, W) float maps in [0, 1] in the coordinates of the square network input image,
