@@ -6,6 +6,7 @@ import pytest
 
 from ca2t_core.geometry.camera import CameraPose, project_points
 from ca2t_core.geometry.motion import MotionParams, apply_motion
+from ca2t_core.refinement import render_compare
 from ca2t_core.refinement.hypothesis_view import VIEW_SIZE, Window, draw_hypotheses, object_window
 from ca2t_core.refinement.render_compare import (
     ArticulatedScene,
@@ -135,3 +136,56 @@ def test_layered_drawings_are_one_zbuffer_each():
         assert got.shape == (len(items), 4, VIEW_SIZE, VIEW_SIZE)
         for k, (mov, motion, pose) in enumerate(items):
             assert np.array_equal(got[k], reference_drawing(pts, mov, motion, pose, VIEW_SIZE, win)), k
+
+
+def sequential_pattern_search(f, x0, steps, free, min_scale=0.125, max_evals=150):
+    """The search one evaluation at a time, as it was written first (the reference)."""
+    x = np.asarray(x0, dtype=np.float64)
+    fx, scale, evals = f(x), 1.0, 1
+    while scale >= min_scale and evals < max_evals:
+        improved = False
+        for i in free:
+            for s in (1.0, -1.0):
+                y = x.copy()
+                y[i] += s * steps[i] * scale
+                fy = f(y)
+                evals += 1
+                if fy > fx + 1e-9:
+                    x, fx, improved = y, fy, True
+                    break
+        if not improved:
+            scale *= 0.5
+    return x, fx
+
+
+def test_searches_side_by_side_take_the_path_of_one_search_each():
+    from ca2t_core.refinement.render_compare import pattern_search, refine_view, refine_views
+
+    def bumpy(x):
+        return float(-np.sum((x - [1.3, -0.7, 0.2]) ** 2) + 0.3 * np.sin(5 * x).sum())
+    for max_evals in (7, 40, 150):
+        want = sequential_pattern_search(bumpy, [0, 0, 0], np.array([0.5, 0.4, 0.3]), [0, 1, 2], max_evals=max_evals)
+        got = pattern_search(bumpy, [0, 0, 0], np.array([0.5, 0.4, 0.3]), [0, 1, 2], max_evals=max_evals)
+        assert np.array_equal(got[0], want[0]) and got[1] == want[1]
+    rng = np.random.default_rng(6)
+    pts = tied_points(rng, 400)
+    door = pts[:, 0] > 0.3
+    truth = MotionParams("revolute", [0, 0, 1], [0.8, -0.3, 0], 0.7)
+    shown = pts.copy()
+    shown[door] = apply_motion(pts[door], truth)
+    sil, part = render_masks(shown, door, CameraPose(8.0, 5.0, 0.0, 40.0, 3.0), 64)
+    targets = Targets(sil.astype(np.float32), part.astype(np.float32))
+    scenes = [ArticulatedScene(pts, door, MotionParams("revolute", [0, 0, 1], [0.8, -0.3, 0], 0.3), targets),
+              ArticulatedScene(pts, door, MotionParams("revolute", [0, 0, -1], [0.8, -0.3, 0], 0.3), targets),
+              ArticulatedScene(pts, pts[:, 2] > 0.5, MotionParams("prismatic", [0, -1, 0], [0, 0, 0], 0.1), targets)]
+    start = View(0.0, 0.0, 0.0, 40.0, 1.2, 0.3)
+    for camera, evals in ((True, 60), (False, 12)):
+        together = refine_views([(s, start, evals) for s in scenes], camera=camera)
+        for scene, (view, score) in zip(scenes, together):
+            t = scene.motion.type
+            steps = np.concatenate([render_compare.CAMERA_STEPS, [render_compare.MAGNITUDE_STEP[t]]])
+            free = ([0, 1, 2, 3, 4] if camera else []) + [5]
+            x, fx = sequential_pattern_search(lambda x: scene.score(View.of(render_compare._clip(x, t))),
+                                              render_compare._clip(start.vector(), t), steps, free, max_evals=evals)
+            assert view == View.of(render_compare._clip(x, t)) and score == fx
+            assert refine_view(scene, start, camera=camera, max_evals=evals) == (view, score)
