@@ -99,56 +99,49 @@ def draw_hypotheses(points, hypotheses, size: int = VIEW_SIZE, window: Window = 
             rest_of[pose] = _projected(pts, pose, size, window)
         uv, depth = rest_of[pose]
         still, moved = np.flatnonzero(~mov), np.flatnonzero(mov)
-        static = _Layer(uv[still], depth[still], still, size)
-        rest = static.under(_Layer(uv[moved], depth[moved], moved, size))
+        static = _Layer.splat(uv[still], depth[still], still, size)
+        at_rest = _Layer.splat(uv[moved], depth[moved], moved, size)
+        rest_label, _ = static.under(at_rest)
         if len(moved):
             art = np.stack([apply_motion(pts[moved], motion) for _, motion in members])
             m_uv, m_depth = _projected(art.reshape(-1, 3), pose, size, window)
-            layers = _Layer.batch(m_uv.reshape(len(members), -1, 2), m_depth.reshape(len(members), -1), moved, size)
+            layers = _Layer.splat(m_uv.reshape(len(members), -1, 2), m_depth.reshape(len(members), -1), moved, size)
         else:
-            layers = [None] * len(members)
+            layers = [at_rest] * len(members)   # nothing moves: an empty layer
         for (k, _), layer in zip(members, layers):
-            label, near = static.under(layer) if layer is not None else static.alone()
+            label, near = static.under(layer)
             out[k, 0] = label == 2
             out[k, 1] = label == 1
             out[k, 2] = np.where(label > 0, 1.0 + (pose.distance - near), 0.0)
-            out[k, 3] = rest[0] == 2
+            out[k, 3] = rest_label == 2
     return out
 
 
 class _Layer:
-    """The winners of a z-buffer of some points (:func:`render_compare.splat_winners`): per
-    pixel the index of the winning point (-1: none) and its depth."""
+    """A z-buffer of some of the points, per pixel: whether one of them covers it (``on``), and
+    the winner's index among all the points and its float32 depth (0 where none covers it)."""
 
-    def __init__(self, uv, depth, index, size: int, winner=None):
-        self.size = size
-        self.index = np.asarray(index, np.int64)
-        self.depth = np.asarray(depth, np.float32)
-        self.winner = splat_winners(uv, self.depth, size, SPLAT) if winner is None else winner
+    def __init__(self, winner, index, depth):
+        self.on = winner >= 0
+        at = np.where(self.on, winner, 0)
+        self.index = index[at] if len(index) else np.zeros(at.shape, np.int64)
+        self.depth = np.where(self.on, depth[at], np.float32(0)) if len(depth) else np.zeros(at.shape, np.float32)
 
     @classmethod
-    def batch(cls, uv, depth, index, size: int) -> list:
-        """One layer per render of ``uv`` (R, M, 2) / ``depth`` (R, M), the same points ``index`` (M,)."""
+    def splat(cls, uv, depth, index, size: int):
+        """The layer of points ``index`` (M,) at ``uv`` (M, 2) with float32 ``depth`` (M,); with
+        ``uv`` (R, M, 2) and ``depth`` (R, M), a list of R layers, one per render of them."""
         winners = splat_winners(uv, depth, size, SPLAT)
-        return [cls(None, d, index, size, winner=w) for d, w in zip(depth, winners)]
-
-    def _of_pixels(self):
-        on = self.winner >= 0
-        w = np.where(on, self.winner, 0)
-        return on, self.index[w] if len(self.index) else w, self.depth[w] if len(self.depth) else w * 0.0
-
-    def alone(self) -> tuple:
-        """(size, size) labels (1 where a point of this layer wins, else 0) and float32 depth."""
-        on, _, depth = self._of_pixels()
-        return on.astype(np.int8), np.where(on, depth, 0.0).astype(np.float32)
+        if winners.ndim == 2:
+            return cls(winners, index, depth)
+        return [cls(w, index, d) for w, d in zip(winners, depth)]
 
     def under(self, top) -> tuple:
-        """(labels, depth) of this layer (label 1) and ``top`` (label 2) in one z-buffer."""
-        s_on, s_index, s_depth = self._of_pixels()
-        t_on, t_index, t_depth = top._of_pixels()
-        wins = t_on & (~s_on | (t_depth < s_depth) | ((t_depth == s_depth) & (t_index > s_index)))
-        label = np.where(wins, 2, np.where(s_on, 1, 0)).astype(np.int8)
-        return label, np.where(wins, t_depth, np.where(s_on, s_depth, 0.0)).astype(np.float32)
+        """(labels, float32 depth) of this layer (label 1) and ``top`` (label 2) in one z-buffer:
+        a pixel is ``top``'s where its point is nearer, or as near and later."""
+        wins = top.on & (~self.on | (top.depth < self.depth) | ((top.depth == self.depth) & (top.index > self.index)))
+        label = np.where(wins, 2, np.where(self.on, 1, 0)).astype(np.int8)
+        return label, np.where(wins, top.depth, self.depth).astype(np.float32)
 
 
 def photo_view(image, size: int = VIEW_SIZE, window: Window = Window()) -> np.ndarray:
