@@ -107,7 +107,8 @@ def main(argv=None) -> int:
     import torch
     print(f"weights: {checkpoint} (preset {predictor.config.preset}); torch {torch.__version__}, "
           f"{torch.get_num_threads()} threads; Blender {bpy.app.version_string}")
-    print(f"{'faces':>9} {'refine':>7} {'total ms':>9} {'predict ms':>11} {'blender ms':>11} {'part faces':>11}")
+    print(f"{'faces':>9} {'refine':>7} {'total ms':>9} {'best ms':>8} {'predict ms':>11} {'blender ms':>11} "
+          f"{'part faces':>11}")
     for n, refine in [(n, r) for n in args.faces for r in (False, True)]:
         bpy.ops.wm.read_factory_settings(use_empty=True)
         if str(ROOT) not in sys.path:
@@ -143,7 +144,9 @@ def main(argv=None) -> int:
             predictor.predict(image, v, f, seed=0, refine=refine, face_areas=areas)
             predicts.append(time.perf_counter() - t0)
         total, pred = statistics.median(totals) * 1e3, statistics.median(predicts) * 1e3
-        print(f"{len(f):>9} {'on' if refine else 'off':>7} {total:>9.0f} {pred:>11.0f} "
+        # total: the median of the repeats; best: the fastest (what the work costs when nothing
+        # else on the machine gets in the way).
+        print(f"{len(f):>9} {'on' if refine else 'off':>7} {total:>9.0f} {min(totals) * 1e3:>8.0f} {pred:>11.0f} "
               f"{max(total - pred, 0):>11.0f} {len(obj.ca2t.part.data.polygons):>11}", flush=True)
         for size, goals in GOALS_MS.items():
             if abs(len(f) - size) < 0.2 * size:
