@@ -37,12 +37,11 @@ from .render_compare import (
     ArticulatedScene,
     Targets,
     View,
-    best_of_sweep,
     default_magnitudes,
     initial_margins,
+    magnitude_sweeps,
     refine_views,
     score_views,
-    sweep_views,
 )
 from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
 
@@ -293,15 +292,13 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
         return scenes[id(hyp)]
     # The screening: every hypothesis' magnitude sweep, all rendered in one batch.
     margins = initial_margins([(scene_of(hyp), pose, hyp.motion.magnitude) for hyp in hyps])
-    sweeps = []
-    for hyp, margin in zip(hyps, margins):
+    for hyp in hyps:
         hyp.extra["network_magnitude"] = hyp.motion.magnitude
-        start = View(pose.azimuth, pose.elevation, pose.inplane, pose.fov, float(margin), hyp.motion.magnitude)
-        sweeps.append(sweep_views(start, default_magnitudes(hyp.motion.type, hyp.motion.magnitude)))
-    scores = score_views([(scene_of(hyp), view) for hyp, views in zip(hyps, sweeps) for view in views])
-    ends = np.cumsum([len(views) for views in sweeps])
-    for hyp, views, end in zip(hyps, sweeps, ends):
-        view, score, _ = best_of_sweep(views, scores[end - len(views):end], keep=hyp.motion.magnitude, gain=gain)
+    swept = magnitude_sweeps([(scene_of(hyp), View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,
+                                                   float(margin), hyp.motion.magnitude),
+                               default_magnitudes(hyp.motion.type, hyp.motion.magnitude), hyp.motion.magnitude, gain)
+                              for hyp, margin in zip(hyps, margins)])
+    for hyp, (view, score, _) in zip(hyps, swept):
         hyp.extra["view"], hyp.render_score = view, score
         hyp.score = score - prior_weight * hyp.prior
     hyps.sort(key=lambda hyp: -hyp.score)
@@ -311,13 +308,12 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
                               settings.final_evals + (settings.polish_evals if rank == 0 else 0))
                              for rank, hyp in enumerate(finalists)], camera=not fixed_camera)
     # The magnitude again at that camera: a sweep (the search only steps locally), then steps.
-    sweeps = [sweep_views(view, np.append(default_magnitudes(hyp.motion.type, hyp.extra["network_magnitude"]),
-                                          view.magnitude)) for hyp, (view, _) in zip(finalists, searched)]
-    scores = score_views([(scene_of(hyp), view) for hyp, views in zip(finalists, sweeps) for view in views])
-    ends = np.cumsum([len(views) for views in sweeps])
-    swept = [best_of_sweep(views, scores[end - len(views):end])[0] for views, end in zip(sweeps, ends)]
-    polished = refine_views([(scene_of(hyp), view, settings.magnitude_evals) for hyp, view in zip(finalists, swept)],
-                            camera=False)
+    swept = magnitude_sweeps([(scene_of(hyp), view, np.append(default_magnitudes(hyp.motion.type,
+                                                                                 hyp.extra["network_magnitude"]),
+                                                              view.magnitude), None, 0.0)
+                              for hyp, (view, _) in zip(finalists, searched)])
+    polished = refine_views([(scene_of(hyp), view, settings.magnitude_evals)
+                             for hyp, (view, _, _) in zip(finalists, swept)], camera=False)
     # The camera found, at the network's magnitude: another magnitude stays only when it
     # explains the photo clearly better.
     moved = [k for k, (hyp, (view, _)) in enumerate(zip(finalists, polished))

@@ -31,15 +31,15 @@ from ..geometry.motion import PRISMATIC, MotionParams, apply_motion
 
 __all__ = ["ArticulatedScene", "CAMERA_STEPS", "FOV_BOUNDS", "MAGNITUDE_MAX", "MAGNITUDE_STEP", "MARGIN_BOUNDS",
            "MASK_CONFIDENCE", "PALETTE_COLOURS", "PART_WEIGHT", "RENDER_BATCH", "RENDER_SIZE", "SCENE_POINTS",
-           "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "best_of_sweep", "default_magnitudes",
-           "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep", "mask_score",
+           "SMOOTH_BACKGROUND_SPREAD", "SPLAT_RADIUS", "Targets", "View", "default_magnitudes",
+           "downsample", "foreground_estimate", "initial_margins", "magnitude_sweep", "magnitude_sweeps", "mask_score",
            "pattern_search", "pattern_steps", "refine_views", "refine_view", "render_masks", "render_views",
-           "score_views", "soft_iou", "splat_labels", "splat_winners", "sweep_views"]
+           "score_views", "soft_iou", "splat_labels", "splat_winners"]
 
 RENDER_SIZE = 64
 SPLAT_RADIUS = 1            # pixels at RENDER_SIZE: a 2x2 splat fills a few thousand points' silhouette
 SCENE_POINTS = 2048         # points rendered at most (an even stride of those given)
-RENDER_BATCH = 16           # views rendered together: larger batches leave the CPU's caches
+RENDER_BATCH = 16           # views rendered together, to bound the batch's memory (8 to 64 ran alike)
 MASK_CONFIDENCE = 0.8       # a target mask is used only when some pixel of it reaches this value
 # The moving-part IoU's weight next to the silhouette's (the default of RefineSettings.part_weight,
 # which says how it was chosen).
@@ -117,9 +117,10 @@ class _Writes:
         self.wide = wide
         x = np.clip(np.floor(u - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
         y = np.clip(np.floor(v - 0.5 * radius), -pad, size + pad - 1 - radius).astype(np.int64)
-        base = (self.point // max(n, 1)) * (wide * wide) + (y + pad) * wide + (x + pad)
+        render = self.point // max(n, 1)
+        base = render * (wide * wide) + (y + pad) * wide + (x + pad)
         if by_depth:
-            order = _far_first(self.depth[self.point], self.point // max(n, 1))
+            order = _far_first(self.depth[self.point], render)
             base, self.point = base[order], self.point[order]
         r = np.arange(0, radius + 1)
         offsets = (r[:, None] * wide + r[None, :]).ravel()
@@ -294,7 +295,10 @@ class ArticulatedScene:
         self.size = size
         self.evaluations = 0
         self._cache = None
-        self._moving_index = None
+        self._moving_index = np.flatnonzero(self.moving)
+        # The largest distance of the points that stay put from the centre: the same at every magnitude.
+        still = np.linalg.norm(self.points[~self.moving], axis=1)
+        self._still_radius = float(still.max()) if len(still) else -np.inf
         self.distance = distance   # a known camera distance (the true camera's) instead of the framing
         self.part_weight = part_weight
 
@@ -303,15 +307,10 @@ class ArticulatedScene:
         renders one magnitude many times)."""
         if self._cache is not None and self._cache[0] == magnitude:
             return self._cache[1]
-        if self._moving_index is None:
-            self._moving_index = np.flatnonzero(self.moving)
-            still = np.linalg.norm(self.points[~self.moving], axis=1)
-            self._still_radius = float(still.max()) if len(still) else -np.inf
         p = self.points.copy()
         m = MotionParams(self.motion.type, self.motion.axis, self.motion.origin, magnitude)
         moved = apply_motion(self.points[self._moving_index], m)
         p[self._moving_index] = moved
-        # The largest distance from the centre: the body's is the same at every magnitude.
         radius = max(self._still_radius, float(np.linalg.norm(moved, axis=1).max()) if len(moved) else -np.inf)
         self._cache = (magnitude, p, radius)
         return p
@@ -327,14 +326,6 @@ class ArticulatedScene:
 
     def score(self, view: View) -> float:
         return float(score_views([(self, view)])[0])
-
-    def scores(self, views) -> np.ndarray:
-        """(len(views),) :meth:`score` of each of ``views``, rendered in one batch."""
-        return score_views([(self, view) for view in views])
-
-    def initial_margin(self, pose: CameraPose, magnitude: float) -> float:
-        """The margin whose silhouette has the target's area (apparent size ~ 1 / margin)."""
-        return float(initial_margins([(self, pose, magnitude)])[0])
 
 
 def render_views(pairs, with_part: bool = True) -> np.ndarray:
@@ -466,27 +457,28 @@ def magnitude_sweep(scene: ArticulatedScene, view: View, values, keep: float = N
     """The best of ``values`` as the magnitude at a fixed camera; returns (View, score, score at
     ``keep``). With ``keep`` (one of ``values``, the network's magnitude), another value wins
     only when it scores at least ``gain`` more."""
-    views = sweep_views(view, values)
-    return best_of_sweep(views, scene.scores(views), keep, gain)
+    return magnitude_sweeps([(scene, view, values, keep, gain)])[0]
 
 
-def sweep_views(view: View, values) -> list:
-    """``view`` at each magnitude of ``values``: the views of a :func:`magnitude_sweep`."""
-    return [View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m)) for m in values]
-
-
-def best_of_sweep(views, scores, keep: float = None, gain: float = 0.0) -> tuple:
-    """:func:`magnitude_sweep`'s answer from its ``views`` and their ``scores``."""
-    best, kept = (views[0], -np.inf), None
-    for v, s in zip(views, scores):
-        s = float(s)
-        if keep is not None and abs(v.magnitude - abs(keep)) < 1e-12:
-            kept = (v, s)
-        if s > best[1]:
-            best = (v, s)
-    if kept is not None and best[1] - kept[1] < gain:
-        best = kept
-    return best[0], best[1], (kept[1] if kept is not None else None)
+def magnitude_sweeps(sweeps) -> list:
+    """:func:`magnitude_sweep` of each (scene, view, values, keep, gain) of ``sweeps`` (scenes of
+    one photo), every view of all of them rendered in one batch."""
+    views = [[View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m)) for m in values]
+             for _, view, values, _, _ in sweeps]
+    scores = score_views([(sweep[0], v) for sweep, vs in zip(sweeps, views) for v in vs]).tolist()
+    out, at = [], 0
+    for (_, _, _, keep, gain), vs in zip(sweeps, views):
+        best, kept = (vs[0], -np.inf), None
+        for v, s in zip(vs, scores[at:at + len(vs)]):
+            if keep is not None and abs(v.magnitude - abs(keep)) < 1e-12:
+                kept = (v, s)
+            if s > best[1]:
+                best = (v, s)
+        if kept is not None and best[1] - kept[1] < gain:
+            best = kept
+        out.append((best[0], best[1], kept[1] if kept is not None else None))
+        at += len(vs)
+    return out
 
 
 def default_magnitudes(motion_type: str, predicted: float) -> np.ndarray:
