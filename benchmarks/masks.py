@@ -16,7 +16,10 @@ pixel: where a part lies flush on the body (a closed door on its frame), pixels 
 sample of the part took the body's label, a speckle the rasterizer does not have. So the
 comparison is made twice: with the stored masks, and with that sampling method run here at
 ``--reference-points`` samples per pixel (default 24), where its speckle has all but gone:
-:func:`sampled_label_mask` is the previous ``label_mask``, kept here as the reference.
+:func:`sampled_label_mask` is the previous ``label_mask``, kept here as the reference. It is run
+at ``--old-points`` (default 3, the previous default) as well, and that output compared both with
+the rasterized masks and with the method at the reference's samples: how far the previous masks
+were from their own method is the floor any exact mask can reach against them.
 """
 from __future__ import annotations
 
@@ -95,13 +98,20 @@ def main() -> int:
     p.add_argument("--images", type=int, default=200)
     p.add_argument("--reference-points", type=float, default=24.0,
                    help="samples per pixel of the sampled reference masks")
+    p.add_argument("--old-points", type=float, default=3.0,
+                   help="samples per pixel of the previous masks' method, as it was run")
     args = p.parse_args()
     rng = np.random.default_rng(0)
     samples = sorted(Path(args.data, "samples").glob("*_mask.png"))
     step = max(1, len(samples) // args.images)
     samples = samples[::step][:args.images]
     prepared, times = {}, []
-    stats = {name: (np.zeros(3), np.zeros(3), []) for name in ("stored", "reference")}
+    # (name, what): the masks compared (the first of each pair against the second).
+    pairs = (("stored", "rasterized vs the stored masks"),
+             ("reference", f"rasterized vs the sampled masks at {args.reference_points:g} samples a pixel"),
+             ("old", f"rasterized vs the sampled masks at {args.old_points:g} samples a pixel"),
+             ("old_self", f"the sampled masks at {args.old_points:g} vs at {args.reference_points:g} samples a pixel"))
+    stats = {name: (np.zeros(3), np.zeros(3), []) for name, _ in pairs}
     for mask_path in samples:
         meta = json.loads(mask_path.with_name(mask_path.name.replace("_mask.png", ".json")).read_text())
         if meta["object"] not in prepared:
@@ -119,21 +129,23 @@ def main() -> int:
         new = rp.label_mask(prepared[meta["object"]], plan, alpha)
         times.append(time.perf_counter() - start)
         reference = sampled_label_mask(prepared[meta["object"]], plan, alpha, args.reference_points, rng)
-        for name, old in (("stored", stored), ("reference", reference)):
+        old = sampled_label_mask(prepared[meta["object"]], plan, alpha, args.old_points, rng)
+        compared = {"stored": (new, stored), "reference": (new, reference), "old": (new, old),
+                    "old_self": (old, reference)}
+        for name, (first, second) in compared.items():
             inter, union, per_image = stats[name]
             ious = []
             for label in (1, 2):
-                a, b = old == label, new == label
+                a, b = second == label, first == label
                 inter[label] += (a & b).sum()
                 union[label] += (a | b).sum()
                 ious.append((a & b).sum() / max((a | b).sum(), 1))
             per_image.append(ious)
     print(f"images: {len(samples)} of {args.data} ({len(prepared)} objects)")
-    for name, what in (("stored", "the stored masks (3 samples a pixel)"),
-                       ("reference", f"the sampled masks at {args.reference_points:g} samples a pixel")):
+    for name, what in pairs:
         inter, union, per_image = stats[name]
         per_image = np.array(per_image)
-        print(f"rasterized vs {what}:")
+        print(f"{what}:")
         for label, label_name in ((1, "static"), (2, "moving part")):
             iou = inter[label] / max(union[label], 1)
             print(f"  IoU {label_name}: {iou:.4f} (target >= {TARGET_IOU}, ratio {iou / TARGET_IOU:.3f}); "
