@@ -26,9 +26,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-# refinement.refine's names for the steps, as the module calls them.
-STEPS = {"joint_candidates": "candidates", "score_views": "screening", "initial_margins": "screening",
-         "refine_views": "finalists' searches", "draw_hypotheses": "critic drawings"}
+# refinement.refine's names for the steps, as the module calls them: the step of each call of a
+# refinement in turn (the last repeats). The first magnitude sweeps are the screening, the second
+# the finalists'; score_views is called once, for the finalists at the network's magnitude.
+STEPS = {"joint_candidates": ("candidates",), "initial_margins": ("screening",),
+         "magnitude_sweeps": ("screening", "finalists' searches"), "score_views": ("finalists' searches",),
+         "refine_views": ("finalists' searches",), "draw_hypotheses": ("critic drawings",)}
+NAMES = ("candidates", "screening", "finalists' searches", "critic drawings", "critic network")
 
 
 def main(argv=None) -> int:
@@ -50,21 +54,23 @@ def main(argv=None) -> int:
     from ca2t_core.refinement import hypothesis_view
     from ca2t_core.refinement import refine as refine_module
 
-    spent = defaultdict(float)
+    spent, calls = defaultdict(float), defaultdict(int)
 
-    def timed(owner, name, step):
+    def timed(owner, name, steps):
         inner = getattr(owner, name)
 
         def wrapper(*a, **k):
+            step = steps[min(calls[name], len(steps) - 1)]
+            calls[name] += 1
             t0 = time.perf_counter()
             try:
                 return inner(*a, **k)
             finally:
                 spent[step] += time.perf_counter() - t0
         setattr(owner, name, wrapper)
-    for name, step in STEPS.items():
-        timed(hypothesis_view if name == "draw_hypotheses" else refine_module, name, step)
-    timed(critic_module.Critic, "score", "critic network")
+    for name, steps in STEPS.items():
+        timed(hypothesis_view if name == "draw_hypotheses" else refine_module, name, steps)
+    timed(critic_module.Critic, "score", ("critic network",))
 
     predictor = Predictor()
     v, f = test_mesh(args.faces)
@@ -79,16 +85,17 @@ def main(argv=None) -> int:
         predictor.predict(image, verts, faces, refine=True)          # warm-up
         for _ in range(args.repeat):
             spent.clear()
+            calls.clear()
             t0 = time.perf_counter()
             predictor.predict(image, verts, faces, refine=True)
             full = time.perf_counter() - t0
             t0 = time.perf_counter()
             predictor.predict(image, verts, faces, refine=False)
             totals.append(full - (time.perf_counter() - t0))
-            for step in set(STEPS.values()) | {"critic network"}:
+            for step in NAMES:
                 per_step[step].append(spent[step])
     print(f"refinement: {statistics.median(totals) * 1e3:.0f} ms per photo (median; refined less raw prediction)")
-    for step in ("candidates", "screening", "finalists' searches", "critic drawings", "critic network"):
+    for step in NAMES:
         print(f"  {step:<20} {statistics.median(per_step[step]) * 1e3:6.0f} ms")
     return 0
 
