@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ca2t_core.geometry.camera import CameraPose
-from ca2t_core.geometry.raster import rasterize_labels
+from ca2t_core.geometry.raster import nearest_samples, rasterize_labels
 
 FRONT = CameraPose(0.0, 0.0, 0.0, 40.0, 3.0)  # on -Y looking towards +Y, +Z up
 
@@ -83,6 +83,23 @@ def test_subsamples_let_a_thin_front_part_show_in_the_pixels_it_partly_covers():
     sub, _ = rasterize_labels(tris, labels, FRONT, 32, subsamples=4)
     assert (centre == 2).sum() == 0 and (sub == 2).sum() >= 10
     assert ((centre == 2) <= (sub == 2)).all()
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_a_pixel_takes_its_nearest_sample_and_the_first_of_equals(k):
+    """The k x k reduction against an argmin over each pixel's samples in row-major order, on
+    depths drawn from a few values (many ties) with background (inf) among them."""
+    rng = np.random.default_rng(k)
+    size = 12
+    depth = rng.choice([1.0, 2.0, 3.0, np.inf], size=(size * k, size * k))
+    labels = rng.integers(0, 200, size=(size * k, size * k)).astype(np.uint8)
+    label, near = nearest_samples(labels, depth, k)
+    by_pixel = depth.reshape(size, k, size, k).transpose(0, 2, 1, 3).reshape(size, size, k * k)
+    labels_by_pixel = labels.reshape(size, k, size, k).transpose(0, 2, 1, 3).reshape(size, size, k * k)
+    first = np.argmin(by_pixel, axis=2)[..., None]
+    assert np.array_equal(label, np.take_along_axis(labels_by_pixel, first, 2)[..., 0])
+    assert np.array_equal(near, np.take_along_axis(by_pixel, first, 2)[..., 0])
+    assert not np.shares_memory(label, labels) and label.dtype == np.uint8
 
 
 def test_label_masks_of_a_rendered_sample_keep_their_meaning():

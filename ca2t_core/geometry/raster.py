@@ -18,7 +18,7 @@ import numpy as np
 from .camera import CameraPose
 from .pseudo_parts import weld_vertices
 
-__all__ = ["closed_and_outward", "rasterize_labels"]
+__all__ = ["closed_and_outward", "nearest_samples", "rasterize_labels"]
 
 # Covered sample points handled per pass: bounds the memory of a view of large triangles.
 _CHUNK = 1 << 21
@@ -71,13 +71,24 @@ def rasterize_labels(triangles, labels, pose: CameraPose, size: int, background:
         _rasterize_rows(uv[part], labels[part], plane_a[part], plane_b[part], plane_c[part], y0[part],
                         rows[part], grid, best_depth, best_label)
         start = stop
-    if k > 1:  # each pixel: its nearest sample
-        sub_depth = best_depth.reshape(size, k, size, k).transpose(0, 2, 1, 3).reshape(size, size, k * k)
-        sub_label = best_label.reshape(size, k, size, k).transpose(0, 2, 1, 3).reshape(size, size, k * k)
-        nearest = np.argmin(sub_depth, axis=2)[..., None]
-        return (np.take_along_axis(sub_label, nearest, 2)[..., 0],
-                np.take_along_axis(sub_depth, nearest, 2)[..., 0])
-    return best_label.reshape(size, size), best_depth.reshape(size, size)
+    return nearest_samples(best_label.reshape(grid, grid), best_depth.reshape(grid, grid), k)
+
+
+def nearest_samples(labels, depth, k: int):
+    """(size, size) label and depth of each pixel's nearest sample, of (size k, size k) sample
+    maps: the first of equals in row-major order within the pixel (an argmin over its k x k
+    samples), taken over strided views instead of a transposed copy."""
+    if k == 1:
+        return labels, depth
+    depth_out, label_out = depth[::k, ::k].copy(), labels[::k, ::k].copy()
+    for sy in range(k):
+        for sx in range(k):
+            if sy or sx:
+                d = depth[sy::k, sx::k]
+                nearer = d < depth_out
+                depth_out[nearer] = d[nearer]
+                label_out[nearer] = labels[sy::k, sx::k][nearer]
+    return label_out, depth_out
 
 
 def _rasterize_rows(uv, labels, plane_a, plane_b, plane_c, y0, rows, grid, best_depth, best_label) -> None:
@@ -130,9 +141,8 @@ def _rasterize_rows(uv, labels, plane_a, plane_b, plane_c, y0, rows, grid, best_
     head[1:] = sorted_pixel[1:] != sorted_pixel[:-1]
     winner = order[head]
     # The winners' depth exactly, from their pair (the base-plus-step form above is for ordering).
-    pair = np.searchsorted(first, winner, side="right") - 1
-    x = x0[pair] + (winner - first[pair])
-    z = 1.0 / (inv_start[pair] + step[pair] * (x - x0[pair]))
+    pair = np.repeat(np.arange(n_pairs), width)[winner]
+    z = 1.0 / (inv_start[pair] + step[pair] * (winner - first[pair]))
     pixel = sorted_pixel[head]
     nearer = z < best_depth[pixel]
     best_depth[pixel[nearer]] = z[nearer]
