@@ -7,11 +7,15 @@ Generates the objects (the procedural generator, as ``ca2t generate`` does), the
 ``ca2t render`` end to end for each ``--jobs`` value into a fresh folder: Blender start-up, scene
 building, every image, its JSON, the per-object point files and ``splits.json``. Each set is
 rendered twice, without and with the label masks (``--no-masks-ratio``: with masks only), and the
-ratio of the two rates printed. Prints one ``images/s: X`` line per run.
+ratio of the two rates printed. Prints one ``images/s: X`` line per run. ``--repeat N`` renders
+each pair N times, the order alternating (without first, then with first), and prints the median
+of the N ratios too: this machine's rate drifts from one run to the next by more than the masks
+cost, and alternating cancels a steady drift.
 """
 from __future__ import annotations
 
 import argparse
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -40,6 +44,7 @@ def main(argv=None) -> int:
     p.add_argument("--use-bpy-module", action="store_true")
     p.add_argument("--masks-ratio", action=argparse.BooleanOptionalAction, default=True,
                    help="render every set twice, with and without label masks, and print the ratio")
+    p.add_argument("--repeat", type=int, default=1, help="pairs of runs per --jobs value (order alternating)")
     p.add_argument("--extra", nargs=argparse.REMAINDER, default=[], help="more `ca2t render` options")
     args = p.parse_args(argv)
 
@@ -53,35 +58,54 @@ def main(argv=None) -> int:
         print(f"{args.objects} procedural objects, {n_faces / args.objects:.0f} triangles each on average; "
               f"{args.per_object} images each at {args.resolution} px")
         for jobs in args.jobs:
-            rates = {}
-            for masks in ((False, True) if args.masks_ratio else (True,)):
-                out = Path(tmp) / f"data_{jobs}_{'masks' if masks else 'nomasks'}"
-                cmd = [sys.executable, "-m", "ca2t_core", "render", "--objects", str(objects), "--out", str(out),
-                       "--per-object", str(args.per_object), "--seed", str(args.seed),
-                       "--resolution", str(args.resolution), "--jobs", str(jobs), "--quiet",
-                       "--objects-per-process", str(max(1, -(-args.objects // jobs)))]
-                if not masks:
-                    cmd += ["--no-masks"]
-                if args.blender:
-                    cmd += ["--blender", args.blender]
-                if args.use_bpy_module:
-                    cmd += ["--use-bpy-module"]
-                start = time.time()
-                proc = subprocess.run(cmd + args.extra, cwd=ROOT, capture_output=True, text=True)
-                seconds = time.time() - start
-                if proc.returncode != 0:
-                    print(proc.stdout + proc.stderr, file=sys.stderr)
-                    return proc.returncode
-                images = len(list((out / "samples").glob("*.json")))
-                rates[masks] = images / seconds
-                print(f"jobs {jobs}, {'with' if masks else 'without'} masks: {images} images in {seconds:.1f} s")
-                print(f"images/s: {images / seconds:.1f}")
-            print(f"images/s / goal (30): {rates[True] / 30.0:.2f}")
-            if args.masks_ratio:
-                ratio = rates[True] / rates[False]
-                print(f"with masks / without: {ratio:.2f} (goal >= {MASKS_RATIO_GOAL}: "
-                      f"{ratio / MASKS_RATIO_GOAL:.2f} of it)")
+            ratios = []
+            for round_ in range(max(1, args.repeat)):
+                ratio = render_round(args, objects, Path(tmp) / f"round{round_}", jobs, with_first=round_ % 2 == 1)
+                if ratio is None:
+                    return 1
+                ratios.append(ratio)
+            if args.masks_ratio and len(ratios) > 1:
+                median = statistics.median(ratios)
+                print(f"jobs {jobs}: with masks / without over {len(ratios)} pairs: "
+                      f"{', '.join(f'{r:.2f}' for r in ratios)}; median {median:.2f} "
+                      f"(goal >= {MASKS_RATIO_GOAL}: {median / MASKS_RATIO_GOAL:.2f} of it)")
     return 0
+
+
+def render_round(args, objects: Path, tmp: Path, jobs: int, with_first: bool = False):
+    """Render the set without and with masks (with masks first when ``with_first``); print each
+    run's rate; returns the ratio of the rates (1.0 with ``--no-masks-ratio``), None on a failure."""
+    rates = {}
+    order = (True, False) if with_first else (False, True)
+    for masks in (order if args.masks_ratio else (True,)):
+        out = tmp / f"data_{jobs}_{'masks' if masks else 'nomasks'}"
+        cmd = [sys.executable, "-m", "ca2t_core", "render", "--objects", str(objects), "--out", str(out),
+               "--per-object", str(args.per_object), "--seed", str(args.seed),
+               "--resolution", str(args.resolution), "--jobs", str(jobs), "--quiet",
+               "--objects-per-process", str(max(1, -(-args.objects // jobs)))]
+        if not masks:
+            cmd += ["--no-masks"]
+        if args.blender:
+            cmd += ["--blender", args.blender]
+        if args.use_bpy_module:
+            cmd += ["--use-bpy-module"]
+        start = time.time()
+        proc = subprocess.run(cmd + args.extra, cwd=ROOT, capture_output=True, text=True)
+        seconds = time.time() - start
+        if proc.returncode != 0:
+            print(proc.stdout + proc.stderr, file=sys.stderr)
+            return None
+        images = len(list((out / "samples").glob("*.json")))
+        rates[masks] = images / seconds
+        print(f"jobs {jobs}, {'with' if masks else 'without'} masks: {images} images in {seconds:.1f} s")
+        print(f"images/s: {images / seconds:.1f}")
+    print(f"images/s / goal (30): {rates[True] / 30.0:.2f}")
+    if not args.masks_ratio:
+        return 1.0
+    ratio = rates[True] / rates[False]
+    print(f"with masks / without: {ratio:.2f} (goal >= {MASKS_RATIO_GOAL}: "
+          f"{ratio / MASKS_RATIO_GOAL:.2f} of it)")
+    return ratio
 
 
 if __name__ == "__main__":
