@@ -139,7 +139,8 @@ def main() -> int:
                 a, b = second == label, first == label
                 inter[label] += (a & b).sum()
                 union[label] += (a | b).sum()
-                ious.append((a & b).sum() / max((a | b).sum(), 1))
+                union_ = (a | b).sum()
+                ious.append((a & b).sum() / union_ if union_ else 1.0)  # both empty: they agree
             per_image.append(ious)
     print(f"images: {len(samples)} of {args.data} ({len(prepared)} objects)")
     for name, what in pairs:
