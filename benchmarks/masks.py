@@ -137,10 +137,10 @@ def main() -> int:
             ious = []
             for label in (1, 2):
                 a, b = second == label, first == label
-                inter[label] += (a & b).sum()
-                union[label] += (a | b).sum()
-                union_ = (a | b).sum()
-                ious.append((a & b).sum() / union_ if union_ else 1.0)  # both empty: they agree
+                both, either = (a & b).sum(), (a | b).sum()
+                inter[label] += both
+                union[label] += either
+                ious.append(both / either if either else 1.0)  # both empty: they agree
             per_image.append(ious)
     print(f"images: {len(samples)} of {args.data} ({len(prepared)} objects)")
     for name, what in pairs:

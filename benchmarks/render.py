@@ -60,11 +60,15 @@ def main(argv=None) -> int:
         for jobs in args.jobs:
             ratios = []
             for round_ in range(max(1, args.repeat)):
-                ratio = render_round(args, objects, Path(tmp) / f"round{round_}", jobs, with_first=round_ % 2 == 1)
-                if ratio is None:
+                rates = render_round(args, objects, Path(tmp) / f"round{round_}", jobs, with_first=round_ % 2 == 1)
+                if rates is None:
                     return 1
-                ratios.append(ratio)
-            if args.masks_ratio and len(ratios) > 1:
+                print(f"images/s / goal (30): {rates[True] / 30.0:.2f}")
+                if args.masks_ratio:
+                    ratios.append(rates[True] / rates[False])
+                    print(f"with masks / without: {ratios[-1]:.2f} (goal >= {MASKS_RATIO_GOAL}: "
+                          f"{ratios[-1] / MASKS_RATIO_GOAL:.2f} of it)")
+            if len(ratios) > 1:
                 median = statistics.median(ratios)
                 print(f"jobs {jobs}: with masks / without over {len(ratios)} pairs: "
                       f"{', '.join(f'{r:.2f}' for r in ratios)}; median {median:.2f} "
@@ -73,8 +77,9 @@ def main(argv=None) -> int:
 
 
 def render_round(args, objects: Path, tmp: Path, jobs: int, with_first: bool = False):
-    """Render the set without and with masks (with masks first when ``with_first``); print each
-    run's rate; returns the ratio of the rates (1.0 with ``--no-masks-ratio``), None on a failure."""
+    """Render the set without and with masks (with masks first when ``with_first``; with masks
+    only under ``--no-masks-ratio``); print each run's rate; returns {masks: images/s}, None on
+    a failure."""
     rates = {}
     order = (True, False) if with_first else (False, True)
     for masks in (order if args.masks_ratio else (True,)):
@@ -99,13 +104,7 @@ def render_round(args, objects: Path, tmp: Path, jobs: int, with_first: bool = F
         rates[masks] = images / seconds
         print(f"jobs {jobs}, {'with' if masks else 'without'} masks: {images} images in {seconds:.1f} s")
         print(f"images/s: {images / seconds:.1f}")
-    print(f"images/s / goal (30): {rates[True] / 30.0:.2f}")
-    if not args.masks_ratio:
-        return 1.0
-    ratio = rates[True] / rates[False]
-    print(f"with masks / without: {ratio:.2f} (goal >= {MASKS_RATIO_GOAL}: "
-          f"{ratio / MASKS_RATIO_GOAL:.2f} of it)")
-    return ratio
+    return rates
 
 
 if __name__ == "__main__":
