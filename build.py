@@ -42,7 +42,20 @@ ADDON_TESTS = ("tests/test_addon*.py", "tests/test_extension*.py", "tests/test_j
 
 
 def _requirements_hash() -> str:
-    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+    return hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + TORCH_REQUIREMENTS.read_bytes()).hexdigest()
+
+
+def _pins_file() -> Path:
+    """A pip constraints file with the ``name==version`` lines of ``TORCH_REQUIREMENTS`` (no
+    hashes: pip takes none in constraints), so that setting up installs torch, Pillow and their
+    dependencies at the very versions the add-on's Install PyTorch pins, and not whatever newer
+    release of one of them the index has today."""
+    pins = [line.split()[0] for line in TORCH_REQUIREMENTS.read_text().splitlines()
+            if re.match(r"^[A-Za-z0-9][A-Za-z0-9._-]*==\S+", line)]
+    VENV.mkdir(exist_ok=True)
+    path = VENV / "ca2t-pins.txt"
+    path.write_text("\n".join(pins) + "\n")
+    return path
 
 
 def _run(cmd: list, **kw) -> None:
@@ -59,10 +72,12 @@ def setup(force: bool = False) -> None:
     if not PY.exists():
         print(f"creating {VENV}", flush=True)
         venv.EnvBuilder(with_pip=True).create(VENV)
-    # torch is named with its exact version first so pip takes the local CPU build.
+    # torch is named with its exact version first so pip takes the local CPU build; it and its
+    # dependencies are held to the pinned versions the tests check the add-on's install against.
+    pins = _pins_file()
     _run([PY, "-m", "pip", "install", "-q", "--upgrade", "pip"])
-    _run([PY, "-m", "pip", "install", "torch==2.13.0"])
-    _run([PY, "-m", "pip", "install", "-e", f"{ROOT}[test]"])
+    _run([PY, "-m", "pip", "install", "-c", pins, "torch==2.13.0"])
+    _run([PY, "-m", "pip", "install", "-c", pins, "-e", f"{ROOT}[test]"])
     STAMP.write_text(_requirements_hash())
 
 
