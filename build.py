@@ -52,7 +52,6 @@ def _pins_file() -> Path:
     release of one of them the index has today."""
     pins = [line.split()[0] for line in TORCH_REQUIREMENTS.read_text().splitlines()
             if re.match(r"^[A-Za-z0-9][A-Za-z0-9._-]*==\S+", line)]
-    VENV.mkdir(exist_ok=True)
     path = VENV / "ca2t-pins.txt"
     path.write_text("\n".join(pins) + "\n")
     return path
