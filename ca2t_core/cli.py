@@ -24,6 +24,7 @@ COMMANDS = {
     "render": ("ca2t_core.data.render_driver", "render a training/evaluation set with Blender"),
     "train": ("ca2t_core.model.train", "train CA2T-Net"),
     "train-critic": ("ca2t_core.model.critic_train", "train the joint critic that checks hypotheses against the photo"),
+    "train-mask": ("ca2t_core.model.part_mask_train", "train the moving-part mask estimator that reads the photo"),
     "evaluate": ("ca2t_core.model.evaluate", "evaluate CA2T-Net, RandMot and FreqMot (Table 2)"),
     "transfer": ("ca2t_headless.transfer", "mesh + photo in, animated glTF out (headless add-on path)"),
     "demo": ("ca2t_headless.demo", "run the main job on the bundled example"),
