@@ -82,6 +82,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="give refinement a true input (repeatable): camera (the true camera, fov and "
                    "distance; no camera search), masks (the renderer's label masks, as --refine-masks "
                    "labels), part (the true moving parts, the only part set tried)")
+    p.add_argument("--mask-estimator", default=None, metavar="PATH|none",
+                   help="moving-part mask estimator weights that refinement scores against (default: the "
+                   "shipped ones where installed; none: the network's own mask head)")
     p.add_argument("--critic", default=None, metavar="PATH|none",
                    help="joint-critic weights that rank the hypotheses (default: the shipped ones; "
                    "none: the mask score ranks, as before the critic)")
@@ -97,7 +100,8 @@ def run(args) -> int:
     ids, missing = present_samples(args.data, args.split, "val", "ca2t evaluate")
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     critic = False if (args.critic or "").lower() == "none" else args.critic
-    predictor = Predictor(args.checkpoint, device=args.device, critic=critic)
+    estimator = False if (args.mask_estimator or "").lower() == "none" else args.mask_estimator
+    predictor = Predictor(args.checkpoint, device=args.device, critic=critic, mask_estimator=estimator)
     if args.max_samples and len(ids) > args.max_samples:
         ids = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, args.max_samples).round().astype(int)]
     # Images go through the Predictor's own loading (the path a user's photo takes): no cache.
@@ -120,6 +124,8 @@ def run(args) -> int:
                          "checkpoint": str(predictor.path), "camera_noise_deg": args.camera_noise,
                          "refine_masks": args.refine_masks, "oracle": sorted(set(args.oracle)),
                          "critic": None if mode != "full" or predictor.critic is None else str(predictor.critic.path),
+                         "mask_estimator": None if mode != "full" or predictor.mask_estimator is None
+                         else str(predictor.mask_estimator.path),
                          "missing_samples": len(missing), "seconds": round(seconds, 2),
                          "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
                          "threads": torch.get_num_threads()}

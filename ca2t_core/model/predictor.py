@@ -125,7 +125,7 @@ class Predictor:
 
     def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int | None = None,
                  threshold: float | None = None, refine="full", critic=None,
-                 refine_settings: RefineSettings = DEFAULT_SETTINGS):
+                 refine_settings: RefineSettings = DEFAULT_SETTINGS, mask_estimator=None):
         import torch
 
         from ..config import Config
@@ -152,6 +152,8 @@ class Predictor:
         self.refine_settings = refine_settings
         self._critic_spec = critic
         self._critic = None
+        self._mask_spec = mask_estimator
+        self._mask_estimator = None
 
     @property
     def critic(self):
@@ -165,6 +167,19 @@ class Predictor:
                 return None
             self._critic = Critic.load(self._critic_spec)
         return self._critic
+
+    @property
+    def mask_estimator(self):
+        """The moving-part mask estimator (``model.part_mask``) whose mask refinement scores
+        against instead of the network's own head, loaded on first use: ``mask_estimator`` None
+        (the shipped weights where they are installed, else none), False (none), or a path."""
+        if self._mask_estimator is None and self._mask_spec is not False:
+            from .part_mask import DEFAULT_MASK_WEIGHTS, PartMaskEstimator
+            if self._mask_spec is None and not DEFAULT_MASK_WEIGHTS.is_file():
+                self._mask_spec = False
+                return None
+            self._mask_estimator = PartMaskEstimator.load(self._mask_spec)
+        return self._mask_estimator
 
     # ---- the network on normalized points ----------------------------------------------------
     def predict_points(self, image, shape_points, shape_labels, query_points, query_labels) -> PointPrediction:
@@ -325,7 +340,8 @@ class Predictor:
         hypothesis, its moving parts (P,) bool, the ranked hypotheses). ``mode`` "raw" returns
         the input unchanged (one hypothesis). Masks: (H, W) [0, 1] maps of the network input
         image, else the network's own (``pp.object_mask`` / ``pp.part_mask``) where it has
-        them, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
+        them, the moving part's from the :attr:`mask_estimator` (drawn at the pose branch's
+        camera) where there is one, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
         oracle camera and moving parts of ``ca2t evaluate --oracle`` (see ``refine.refine``)."""
         from ..data.dataset import load_image
         from ..refinement.refine import refine as refine_hypotheses
@@ -334,6 +350,9 @@ class Predictor:
         object_mask = getattr(pp, "object_mask", None) if object_mask is None else object_mask
         part_mask = getattr(pp, "part_mask", None) if part_mask is None else part_mask
         img = load_image(image, self.config.resolution) if mode == "full" else None
+        if mode == "full" and masks_from == "model" and self.mask_estimator is not None:
+            maps = self.mask_estimator.estimate(img, points, labels, self.pose_of(pp.angles))
+            part_mask = maps.channel("moving")
         hyps = refine_hypotheses(points, labels, part_probabilities, moving, pp.motion, pp.type_probability,
                                  self.pose_of(pp.angles), img, object_mask, part_mask, mode, masks_from,
                                  critic=self.critic if mode == "full" else None, true_pose=true_pose,
