@@ -2,7 +2,8 @@
 
 Owns the joint candidates drawn from the mesh's geometry (``joint_candidates``), snapping a
 predicted joint onto them (``snap``), render-and-compare of silhouettes and label masks
-(``render_compare``), the drawings the joint critic checks (``hypothesis_view``) and refinement,
+(``render_compare``), the camera fitted to the object's silhouette from many starts
+(``camera_fit``), the drawings the joint critic checks (``hypothesis_view``) and refinement,
 which puts them together (``refine``). The critic itself is a network and lives in ``model``;
 refinement is handed one and only calls its ``score``.
 
