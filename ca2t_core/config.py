@@ -32,6 +32,8 @@ class Config:
     # 0 by default, so a real PartNet-Mobility download or any object folder is rendered with
     # its own authored joints; the training recipe (README) passes ``--joint-swap 0.5``.
     joint_swap_share: float = 0.0
+    # Share of rendered images set in a room (floor, walls, distractors; ``data/clutter.py``).
+    clutter_share: float = 0.0
 
     # ---- pose bins (paper Sec. 3.1, after PoseFromShape) -------------------------------------
     azimuth_bins: int = 24              # over the full circle

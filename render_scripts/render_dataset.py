@@ -2,14 +2,16 @@
 
     blender -b -P render_scripts/render_dataset.py -- --objects DIR --out DIR --per-object K --seed S
         [--resolution PX] [--shard I/N] [--engine workbench|cycles] [--samples N]
-        [--magnitude-range LO HI] [--aa OFF|FXAA|5|8|11|16] [--masks]
+        [--magnitude-range LO HI] [--aa OFF|FXAA|5|8|11|16] [--masks] [--photo] [--clutter [P]]
 
 Also runs in a plain Python that has the ``bpy`` module (``python render_dataset.py -- ...``);
 ``ca2t render`` runs it either way, restarting it every so many objects. Blender 3.4 to 5.x.
 
 Per object the scene is built once; per image only the camera, the moving links' matrix, the
-material colours, the lights and the background change. What each image shows is decided by
-``ca2t_core.data.render_plan`` from ``(seed, object, index)``; this file only carries it out.
+material colours, the lights and the background change; with ``--clutter`` the room of the
+image (floor, walls, distractors: ``room.py``) is built before its render and removed after.
+What each image shows is decided by ``ca2t_core.data.render_plan`` from ``(seed, object,
+index)``; this file only carries it out.
 
 Progress goes to stdout as lines starting with ``@ca2t`` (read by ``ca2t render``):
 ``@ca2t done <id>``, ``@ca2t existing <count>``, ``@ca2t failed <object>\\t<message>``.
@@ -34,6 +36,7 @@ for p in (ROOT, HERE):  # ca2t_core (numpy-only modules) and the sibling render_
 import bpy  # noqa: E402
 import look  # noqa: E402
 import renderer  # noqa: E402
+import room as room_mod  # noqa: E402
 import scene as scene_mod  # noqa: E402
 import writer  # noqa: E402
 
@@ -81,6 +84,7 @@ class Renderer:
                             "aa": args.aa if args.engine == "workbench" else ""}
         if self.ground is not None:
             self.render_info["photo"] = True
+        self.room = room_mod.Room(self.scene)
 
     def render(self, objscene, plan):
         """(H, W, 4) uint8 RGBA of one planned sample, transparent film."""
@@ -91,13 +95,17 @@ class Renderer:
             self.lights.apply(plan.look["lights"], plan.look["specular"])
         else:
             self.lights.apply(plan.look["lights"], self.camera.rotation())
+        if plan.clutter is not None:
+            self.room.build(plan.clutter)
+        else:
+            self.room.remove()
         if self.ground is not None:
             # the object stands on the plane: its lowest articulated point (a door hinged at the
             # bottom may swing below the rest state's floor)
             low = min(objscene.lowest(plan)) - 1e-3
             self.ground.location = (0.0, 0.0, low)
             # a camera below the floor would see the plane's underside hide the object
-            self.ground.hide_render = bool(plan.pose.location()[2] < low + 0.05)
+            self.ground.hide_render = bool(plan.pose.location()[2] < low + 0.05) or plan.clutter is not None
             look.photo_light(self.lights, plan.look["lights"])
             look.bump_materials(objscene)
         return renderer.render_rgba(self.scene, self.tmp_dir)
@@ -109,10 +117,18 @@ def finish_sample(samples_dir: str, prepared, plan, rgba, render_info: dict, mas
     Runs on a writer thread while Blender renders the next image: numpy and zlib release the GIL.
     """
     rgb = rp.composite(rgba, plan.look, rp.derive_seed(plan.seed, "noise"))
-    # photo-like renders hold shadows in the alpha: the mask is then the rasterized triangles alone
-    alpha = None if render_info.get("photo") else rgba[..., 3]
-    mask = rp.label_mask(prepared, plan, alpha) if masks else None
-    writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info), mask)
+    # photo-like renders hold shadows in the alpha, a room covers it all: the mask is then the
+    # rasterized triangles alone
+    alpha = None if render_info.get("photo") or plan.clutter is not None else rgba[..., 3]
+    extra = {}
+    mask = None
+    if masks or plan.clutter is not None:  # a room's sample always says where the object is
+        mask = rp.label_mask(prepared, plan, alpha)
+        extra["object_box"] = rp.object_box(mask)
+        if plan.clutter is not None:
+            extra["visible_share"] = rp.visible_share(prepared, plan, mask)
+    writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info, extra),
+                         mask if masks else None)
     return plan.id
 
 
@@ -123,7 +139,8 @@ def render_objects(args) -> list:
 
     config = dataclasses.replace(Config(), resolution=args.resolution,
                                  magnitude_range=tuple(args.magnitude_range),
-                                 joint_swap_share=float(args.joint_swap))
+                                 joint_swap_share=float(args.joint_swap),
+                                 clutter_share=float(args.clutter))
     shard_i, shard_n = rp.parse_shard(args.shard)
     names = rp.shard_objects(rp.list_object_folders(args.objects), shard_i, shard_n)
     if args.range:

@@ -47,12 +47,40 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
-def annotate(data: Path, gt: dict, scale: int = 1):
-    """The sample's image (PIL, RGB) with its ground truth drawn on it."""
+def mask_outline(img, mask: np.ndarray, scale: int = 1) -> None:
+    """Draw the edges of a label mask (R, R) onto ``img`` (PIL RGB, ``scale`` times the mask):
+    the object's outline cyan, the moving part's magenta."""
+    m = np.asarray(mask)
+    if scale != 1:
+        m = np.repeat(np.repeat(m, scale, 0), scale, 1)
+    px = np.asarray(img).copy()
+    for label, colour in ((1, (0, 230, 255)), (2, (255, 40, 220))):
+        on = m >= label if label == 1 else m == label
+        p = np.pad(on, 1, mode="edge")
+        edge = on & ~(p[:-2, 1:-1] & p[2:, 1:-1] & p[1:-1, :-2] & p[1:-1, 2:])
+        px[edge] = colour
+    img.paste(_from_array(px))
+
+
+def _from_array(px):
+    from PIL import Image
+    return Image.fromarray(px)
+
+
+def annotate(data: Path, gt: dict, scale: int = 1, masks: bool = False):
+    """The sample's image (PIL, RGB) with its ground truth drawn on it; ``masks``: the label
+    mask's outlines (:func:`mask_outline`) and the ``object_box`` (white) instead of the hull."""
     from PIL import Image, ImageDraw
     img = Image.open(data / "samples" / f"{gt['id']}.png").convert("RGB")
     if scale != 1:
         img = img.resize((img.width * scale, img.height * scale), Image.BICUBIC)
+    mask_file = data / "samples" / f"{gt['id']}_mask.png"
+    if masks and mask_file.is_file():
+        mask_outline(img, np.asarray(Image.open(mask_file)), scale)
+        box = gt.get("object_box")
+        if box:
+            ImageDraw.Draw(img).rectangle([box[0] * scale, box[1] * scale, box[2] * scale - 1,
+                                           box[3] * scale - 1], outline=(255, 255, 255))
     pts = np.load(data / "objects" / gt["object"] / "points.npz")
     names = [str(n) for n in pts["link_names"]]
     rest = pts["seg_points"][np.isin(pts["seg_labels"], [names.index(n) for n in gt["moving_links"]])]
@@ -62,7 +90,7 @@ def annotate(data: Path, gt: dict, scale: int = 1):
     uv, _ = pose.project(moved, img.width, img.height)
     draw = ImageDraw.Draw(img)
     hull = convex_hull(uv[np.all(np.isfinite(uv), axis=1)])
-    if len(hull) >= 3:
+    if len(hull) >= 3 and not masks:
         draw.line([tuple(q) for q in hull] + [tuple(hull[0])], fill=(40, 255, 40), width=2)
     (a, b), _ = pose.project(np.stack([rest.mean(0), moved.mean(0)]), img.width, img.height)
     if np.linalg.norm(b - a) > 3:
@@ -73,14 +101,18 @@ def annotate(data: Path, gt: dict, scale: int = 1):
     mag = motion.magnitude
     amount = f"{np.degrees(mag):.0f} deg" if motion.type == "revolute" else f"{mag:.2f}"
     label = f"{gt['category']}  {motion.type} {amount}"
+    if masks and "visible_share" in gt:
+        label += f"  vis {gt['visible_share']:.2f}"
     draw.rectangle([0, 0, img.width, 13], fill=(0, 0, 0))
     draw.text((3, 1), label, fill=(255, 255, 255))
     return img
 
 
-def contact_sheet(data, out, count: int = 32, cols: int = 8, ids=None, palette: bool = True) -> list:
+def contact_sheet(data, out, count: int = 32, cols: int = 8, ids=None, palette: bool = True,
+                  masks: bool = False, scale: int = 1) -> list:
     """Write a ``cols``-wide sheet of ``count`` samples of dataset ``data`` to ``out``: one sample
-    per object first (round robin), so the sheet shows as many objects as it can. Returns ids."""
+    per object first (round robin), so the sheet shows as many objects as it can. Returns ids.
+    ``masks``: outline the label masks (see :func:`annotate`); ``scale``: tiles enlarged."""
     from PIL import Image
     data = Path(data)
     if ids is None:
@@ -92,7 +124,7 @@ def contact_sheet(data, out, count: int = 32, cols: int = 8, ids=None, palette: 
             ids += [v[k] for v in by_object.values() if k < len(v)]
             k += 1
         ids = ids[:count]
-    tiles = [annotate(data, json.loads((data / "samples" / f"{i}.json").read_text())) for i in ids]
+    tiles = [annotate(data, json.loads((data / "samples" / f"{i}.json").read_text()), scale, masks) for i in ids]
     w, h = tiles[0].size
     rows = (len(tiles) + cols - 1) // cols
     sheet = Image.new("RGB", (cols * w, rows * h), (255, 255, 255))
@@ -112,8 +144,12 @@ def main(argv=None) -> int:
     p.add_argument("--count", type=int, default=32)
     p.add_argument("--cols", type=int, default=8)
     p.add_argument("--full-colour", action="store_true", help="save 24-bit (default: 256 colours)")
+    p.add_argument("--masks", action="store_true", help="outline the label masks (object cyan, moving "
+                   "part magenta) and the object box (white) instead of the projected part")
+    p.add_argument("--scale", type=int, default=1, help="enlarge each tile this many times")
     args = p.parse_args(argv)
-    ids = contact_sheet(args.data, args.out, args.count, args.cols, palette=not args.full_colour)
+    ids = contact_sheet(args.data, args.out, args.count, args.cols, palette=not args.full_colour,
+                        masks=args.masks, scale=args.scale)
     print(f"wrote {args.out} with {len(ids)} samples")
     return 0
 

@@ -91,6 +91,8 @@ def script_arguments(args, extra=()) -> list:
         out.append("--all-joints")
     if args.photo:
         out.append("--photo")
+    if args.clutter:
+        out += ["--clutter", repr(float(args.clutter))]
     return out + list(extra)
 
 
@@ -181,6 +183,8 @@ def render(args) -> dict:
         raise InputError("ca2t render needs --objects DIR and --per-object K (or --splits-only)")
     if args.per_object < 1:
         raise InputError("--per-object must be at least 1")
+    if not 0.0 <= float(args.clutter) <= 1.0:
+        raise InputError(f"--clutter {args.clutter}: the share of images set in a room, from 0 to 1")
     resolve_paths(args)
     shard_i, shard_n = rp.parse_shard(args.shard)
     every = rp.list_object_folders(args.objects)

@@ -26,7 +26,7 @@ import json
 import math
 import os
 import zipfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,7 @@ from ..geometry.frame import Normalization
 from ..geometry.motion import MotionParams
 from ..geometry.raster import closed_and_outward, rasterize_labels
 from ..geometry.sampling import sample_object, sample_per_part
+from .clutter import occluder_triangles, plan_clutter
 from .joint_options import allowed_joints
 
 __all__ = ["AA_CHOICES", "BACKGROUND_KINDS", "ENGINES", "FIT_MARGIN", "JSON_DECIMALS", "MASK_BACKGROUND",
@@ -44,9 +45,9 @@ __all__ = ["AA_CHOICES", "BACKGROUND_KINDS", "ENGINES", "FIT_MARGIN", "JSON_DECI
            "ORIGINAL_MATERIAL_SHARE", "PART_POINTS", "PreparedObject", "SEG_POINTS", "SHAPE_POINTS",
            "SamplePlan", "VAL_SHARE", "add_render_arguments", "atomic_write", "background_image",
            "composite", "derive_seed", "dumps_json", "finished_samples", "ground_truth_json", "joint_pairs",
-           "label_mask", "list_object_folders", "make_splits", "npz_bytes", "object_files_done",
+           "label_mask", "list_object_folders", "make_splits", "npz_bytes", "object_box", "object_files_done",
            "object_of_sample", "object_points", "object_record", "parse_shard", "plan_look", "plan_sample",
-           "sample_id", "sample_joint_value", "sample_seed", "shard_objects", "write_object_files",
+           "sample_id", "sample_joint_value", "sample_seed", "shard_objects", "visible_share", "write_object_files",
            "write_splits"]
 
 # Share of the images that keep the object's own (.mtl) materials untouched.
@@ -118,6 +119,11 @@ def add_render_arguments(p: argparse.ArgumentParser, required: bool = True) -> N
     p.add_argument("--photo", action="store_true",
                    help="Cycles only: photo-like images, a ground plane that catches shadows, brighter "
                    "environment light and bump-textured materials")
+    p.add_argument("--clutter", type=float, nargs="?", const=1.0, default=cfg.clutter_share, metavar="P",
+                   help="share of the images set in a room: floor and walls of varied paint and texture, "
+                   "1-5 distractor objects beside and behind the object, in 15%% of them one partly in "
+                   "front (default 0; --clutter alone: every image). The label masks count all of it "
+                   "as background; Workbench and Cycles --photo")
     p.add_argument("--joint-swap", type=float, default=cfg.joint_swap_share, metavar="P",
                    help="share of the images whose moving part gets another joint its geometry allows "
                    f"(default {cfg.joint_swap_share}: each object's own joints; the training recipe "
@@ -399,7 +405,8 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
 
     The articulated triangles are rasterized with the sample's camera and z-buffered
     (``geometry.raster``, :data:`MASK_SUBSAMPLES` squared samples a pixel, the nearest wins), so
-    a part hidden behind the body is not labelled. ``alpha`` (R, R)
+    a part hidden behind the body is not labelled, nor the pixels where a distractor of the
+    sample's room (``plan.clutter``) stands in front of the object. ``alpha`` (R, R)
     uint8, the render's coverage, makes the object's outline the render's: labels outside it
     are dropped and pixels inside it that no triangle centre covers (slivers thinner than a
     pixel) take the label of their neighbours.
@@ -411,6 +418,12 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
     tris = rest.copy()
     tris[is_moving] = rest[is_moving] @ matrix[:3, :3].T + matrix[:3, 3]
     labels = np.where(is_moving, MASK_MOVING, MASK_STATIC).astype(np.uint8)
+    clutter = getattr(plan, "clutter", None)
+    if clutter is not None:  # distractors in front hide the object: background in the z-buffer
+        hiding = occluder_triangles(clutter)
+        tris = np.concatenate([tris, hiding])
+        labels = np.concatenate([labels, np.full(len(hiding), MASK_BACKGROUND, np.uint8)])
+        cull = np.concatenate([cull, np.zeros(len(hiding), bool)])
     out, _ = rasterize_labels(tris, labels, plan.pose, res, background=MASK_BACKGROUND,
                               subsamples=MASK_SUBSAMPLES, cull=cull)
     if alpha is not None:
@@ -425,6 +438,26 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
             out[hole] = nb[hole]
         out[inside & (out == MASK_BACKGROUND)] = MASK_STATIC
     return out
+
+
+def visible_share(prepared: PreparedObject, plan: SamplePlan, mask: np.ndarray) -> float:
+    """The share of the object's pixels that ``mask`` (the sample's labels, its room's distractors
+    in the z-buffer) still shows: 1 where nothing stands in front, 0 for an object hidden or out
+    of the picture."""
+    alone = label_mask(prepared, replace(plan, clutter=None))
+    total = int((alone > MASK_BACKGROUND).sum())
+    return float((np.asarray(mask) > MASK_BACKGROUND).sum() / total) if total else 0.0
+
+
+def object_box(mask: np.ndarray):
+    """``[x0, y0, x1, y1]`` pixels of the visible object in a label mask (R, R): the box of its
+    labels > 0, ``x1`` / ``y1`` one past the last column / row (the ``--box`` convention of
+    ``ca2t transfer``); None when no pixel shows the object."""
+    on = np.asarray(mask) > MASK_BACKGROUND
+    rows, cols = np.flatnonzero(on.any(1)), np.flatnonzero(on.any(0))
+    if not len(rows):
+        return None
+    return [int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1]
 
 
 # ---- one sample ----------------------------------------------------------------------------------
@@ -449,6 +482,7 @@ class SamplePlan:
     look: dict
     resolution: int
     normalization: Normalization
+    clutter: dict = None  # the room (``clutter.plan_clutter``), None for the plain backgrounds
 
     def motion_matrix(self) -> np.ndarray:
         """(4, 4) normalized-frame transform of the moving links."""
@@ -456,7 +490,7 @@ class SamplePlan:
 
     def ground_truth(self, render: dict) -> dict:
         """The sample JSON as a dict; ``render`` says how it was rendered (engine, samples)."""
-        return {
+        out = {
             "id": self.id,
             "object": self.object,
             "category": self.category,
@@ -474,6 +508,9 @@ class SamplePlan:
             "render": dict(render),
             "seed": self.seed,
         }
+        if self.clutter is not None:
+            out["clutter"] = self.clutter
+        return out
 
 
 def joint_pairs(prepared: PreparedObject, seed: int) -> list:
@@ -491,7 +528,8 @@ def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolut
     """Sample ``index`` of an object: moving part, joint value, camera and look, from
     ``sample_seed(seed, object, index)`` alone. ``config``: magnitude, camera ranges, resolution,
     ``joint_swap_share`` (the share of samples whose part gets another joint its geometry
-    allows). ``all_joints``: sample ``index`` shows the ``index``-th of :func:`joint_pairs`."""
+    allows), ``clutter_share`` (the share set in a room, ``clutter.plan_clutter``, drawn from
+    a seed of its own). ``all_joints``: sample ``index`` shows the ``index``-th of :func:`joint_pairs`."""
     s = sample_seed(seed, prepared.name, index)
     rng = np.random.default_rng(s)
     if all_joints:
@@ -510,11 +548,16 @@ def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolut
     margin = float(rng.uniform(*FIT_MARGIN))
     pose = sample_camera_pose(rng, config, distance=lambda fov: fit_distance(articulated, fov, margin))
     look = plan_look(rng, prepared)
+    # the room draws from its own seed: samples without one stay as they were
+    room_rng = np.random.default_rng(derive_seed(s, "clutter"))
+    clutter = None
+    if room_rng.random() < float(getattr(config, "clutter_share", 0.0)):
+        clutter = plan_clutter(room_rng, articulated, pose)
     return SamplePlan(
         id=sample_id(prepared.name, index), object=prepared.name, category=prepared.obj.category,
         index=int(index), seed=s, link=link, moving_links=moving, joint=joint.name,
         joint_value=float(value), magnitude_share=share, motion=motion, pose=pose, look=look,
-        resolution=int(resolution or config.resolution), normalization=norm)
+        resolution=int(resolution or config.resolution), normalization=norm, clutter=clutter)
 
 
 def _rounded(x):
@@ -537,8 +580,9 @@ def dumps_json(d: dict) -> str:
     return json.dumps(_rounded(d), sort_keys=True, indent=1) + "\n"
 
 
-def ground_truth_json(plan: SamplePlan, render: dict) -> str:
-    return dumps_json(plan.ground_truth(render))
+def ground_truth_json(plan: SamplePlan, render: dict, extra: dict = None) -> str:
+    """The sample JSON; ``extra``: what only the rendered image tells (``object_box``)."""
+    return dumps_json({**plan.ground_truth(render), **(extra or {})})
 
 
 # ---- once per object -----------------------------------------------------------------------------
