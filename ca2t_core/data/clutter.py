@@ -156,6 +156,34 @@ def _clear_of_others(center, radius, placed) -> bool:
                > radius + _footprint_radius(p) + GAP for p in placed)
 
 
+def _occluder(rng, v, cam, right, floor_z: float, height: float, box_lo, box_hi):
+    """A low distractor standing on the line of sight to a point in the lower part of the object,
+    beside its centre, just clear of its box: it hides some of the object, not all. None when
+    that line passes below the floor there or too near the camera."""
+    d = _distractor(rng, 0.8 * max(height, 0.3), ("box", "cylinder", "stack", "box")[int(rng.integers(4))], low=True)
+    r = _footprint_radius(d)
+    half_wide = 0.5 * float(np.ptp(v[:, :2] @ right))
+    target = np.zeros(3)
+    target[:2] = rng.choice([-1.0, 1.0]) * rng.uniform(0.2, 0.7) * half_wide * right
+    target[2] = floor_z + rng.uniform(0.15, 0.6) * height
+    ray = cam - target
+    a, b = 0.0, 1.0
+    if not footprint_clear((target + ray)[:2], r, box_lo, box_hi):
+        return None  # the camera is inside the box's widened footprint: nowhere to stand
+    for _ in range(40):
+        m = 0.5 * (a + b)
+        if footprint_clear((target + m * ray)[:2], r, box_lo, box_hi):
+            b = m
+        else:
+            a = m
+    at = target + min(1.0, b + rng.uniform(0.0, 0.15)) * ray
+    if at[2] < floor_z + 0.02 or np.hypot(*(cam - at)[:2]) < r + 0.3:
+        return None
+    d["size"][2] = float(min(at[2] - floor_z + rng.uniform(0.05, 0.3) * height, 1.2 * height))
+    d.update(center=[float(at[0]), float(at[1])], z=floor_z, occluder=True)
+    return d
+
+
 def plan_clutter(rng: np.random.Generator, articulated, pose) -> dict:
     """The room of one image, as plain data (the sample JSON's ``clutter``).
 
@@ -193,34 +221,16 @@ def plan_clutter(rng: np.random.Generator, articulated, pose) -> dict:
                 distractors.append(d)
                 break
     if rng.random() < OCCLUDER_SHARE:
-        d = _distractor(rng, 0.8 * max(height, 0.3), ("box", "cylinder", "stack", "box")[int(rng.integers(4))],
-                        low=True)
-        d["size"][2] = float(min(d["size"][2], rng.uniform(0.35, 0.75) * height))
-        r = _footprint_radius(d)
-        half_wide = 0.5 * float(np.ptp(v[:, :2] @ right))
-        lateral = rng.choice([-1.0, 1.0]) * rng.uniform(0.1, 0.7) * half_wide
-        base = lateral * right
-        # step towards the camera from the lateral offset until clear of the object's box
-        a, b = 0.0, 20.0
-        for _ in range(40):
-            m = 0.5 * (a + b)
-            if footprint_clear(base + m * toward, r, box_lo, box_hi):
-                b = m
-            else:
-                a = m
-        c = base + (b + rng.uniform(0.0, 0.25) * scale) * toward
-        # the camera must stay well outside it (and the near plane clear of it)
-        if float(c @ toward) + r + 0.3 < cam_dist and _clear_of_others(c, r, distractors):
-            d.update(center=[float(c[0]), float(c[1])], z=floor_z, occluder=True)
-            distractors.append(d)
+        occluder = _occluder(rng, v, cam, right, floor_z, height, box_lo, box_hi)
+        if occluder is not None and _clear_of_others(occluder["center"], _footprint_radius(occluder), distractors):
+            distractors.append(occluder)
 
-    # walls: beyond the object and every distractor behind it; the side wall on the side away
+    # walls: beyond the object and every distractor; the side wall on the side away
     # from the camera (a corner behind the object as the camera sees it)
     extent_lo, extent_hi = lo[:2].copy(), hi[:2].copy()
     for d in distractors:
-        if not d["occluder"]:
-            c, r = np.asarray(d["center"]), _footprint_radius(d)
-            extent_lo, extent_hi = np.minimum(extent_lo, c - r), np.maximum(extent_hi, c + r)
+        c, r = np.asarray(d["center"]), _footprint_radius(d)
+        extent_lo, extent_hi = np.minimum(extent_lo, c - r), np.maximum(extent_hi, c + r)
     reach = max(8.0, cam_dist + 4.0)
     side = -1.0 if cam[0] > 0 else 1.0
     back_y = float(extent_hi[1] + rng.uniform(0.02, 0.6))
