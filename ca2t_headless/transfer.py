@@ -1,7 +1,7 @@
 """``ca2t transfer``: the add-on's whole path headlessly, in Blender's ``bpy`` module.
 
     ca2t transfer --mesh MESH --image IMAGE [--image IMAGE ...] --out OUT.glb [--json PRED.json]
-                  [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR]
+                  [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR] [--box X0 Y0 X1 Y1 ...]
     ca2t transfer --batch LIST.csv --out DIR [--shard I/N]      (``batch.py``)
 
 Imports the rest-state mesh (OBJ, glTF/GLB, PLY, STL; ``--up`` says which axis of the file is up,
@@ -12,6 +12,13 @@ world coordinates of the imported mesh (``motion``), in the normalized frame
 (``motion_normalized``), the camera ``pose`` and the candidate ``parts`` (``faces`` are polygon
 indices of the imported mesh, in file order for OBJ/PLY/STL).
 
+``--box X0 Y0 X1 Y1`` (once per ``--image``, in order): where the object is in a busy photo, in
+its pixels (upright, X1 / Y1 one past the last column / row). Outside it (and a small margin) the
+photo turns flat grey before the network reads it (``image_io.grey_outside_box``): the photo the
+add-on is given is that greyed copy, written losslessly to a temporary folder, so the add-on's
+path is unchanged and the camera geometry stays the photo's. The JSON keeps the photo's own path
+and says the ``box``.
+
 bpy is imported inside :func:`run` / :func:`transfer` only (``ca2t --help`` stays fast).
 """
 from __future__ import annotations
@@ -21,7 +28,9 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
+from contextlib import nullcontext
 from pathlib import Path
 
 from ca2t_core.errors import InputError
@@ -41,6 +50,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True,
                    help="animated glTF binary to write (.glb); with --batch, the results folder")
     p.add_argument("--json", help="write the prediction here (JSON)")
+    p.add_argument("--box", type=float, nargs=4, action="append", metavar=("X0", "Y0", "X1", "Y1"),
+                   help="where the object is in a busy photo, in its pixels (top-left X0 Y0, bottom-right "
+                        "X1 Y1): the rest of the photo turns grey before the network reads it; once per "
+                        "--image, in the same order")
     p.add_argument("--urdf", help="also write a URDF folder here")
     p.add_argument("--urdf-frame", choices=("blender", "partnet"), default="blender",
                    help="URDF frame: blender (model.urdf, +Z up, front -Y, the default) or partnet "
@@ -84,9 +97,9 @@ from .bpy_module_exit import finish  # noqa: E402,F401  (the cli calls it last)
 def run(args) -> int:
     t0 = time.perf_counter()
     if args.batch:
-        if args.mesh or args.image or args.json or args.urdf or args.mjcf:
+        if args.mesh or args.image or args.json or args.urdf or args.mjcf or args.box:
             raise InputError("--batch takes the meshes and images from the list and writes every "
-                             "result under --out; leave out --mesh, --image, --json, --urdf, --mjcf")
+                             "result under --out; leave out --mesh, --image, --json, --urdf, --mjcf, --box")
         from .batch import run_batch
         return run_batch(args, transfer, lambda: load_predictor(args))
     if args.shard:
@@ -98,7 +111,7 @@ def run(args) -> int:
                        checkpoint=args.checkpoint, device=args.device,
                        points_per_part=args.points_per_part, threshold=args.threshold,
                        frames=tuple(args.frames), loop=args.loop, amount=args.amount, seed=args.seed,
-                       up=args.up, refine=not args.no_refine)
+                       up=args.up, refine=not args.no_refine, boxes=args.box)
     m = summary["motion"]
     unit = "rad" if m["type"] == "revolute" else "units"
     print(f"{summary['part']}: {m['type']} part of {summary['part_faces']} faces, magnitude "
@@ -210,6 +223,43 @@ def check_settings(points_per_part=0, threshold=0.5, frames=(1, 48), amount=1.0,
         raise InputError(f"--up {up}: one of {', '.join(UP_CHOICES)}")
 
 
+def check_boxes(images, boxes) -> list:
+    """One checked box (``(x0, y0, x1, y1)`` ints) or None per image; ``boxes`` None, or one per
+    image. Reads each boxed photo's size, so a box outside it is refused before any work."""
+    if not boxes:
+        return [None] * len(images)
+    boxes = list(boxes)
+    if len(boxes) != len(images):
+        raise InputError(f"{len(boxes)} --box for {len(images)} --image: give one --box per --image, "
+                         "in the same order")
+    from ca2t_core.formats.image_io import check_box, read_image
+    out = []
+    for k, (image, box) in enumerate(zip(images, boxes)):
+        if box is None:
+            out.append(None)
+            continue
+        h, w = read_image(image).shape[:2]
+        out.append(check_box(box, w, h, "--box" if len(images) == 1 else f"--box {k + 1}"))
+    return out
+
+
+def boxed_photos(images, boxes, folder) -> list:
+    """The absolute paths of the photos the add-on reads: each image itself, or for a boxed one a
+    lossless PNG of it grey outside its box, in the temporary ``folder``."""
+    seen = []
+    for k, (image, box) in enumerate(zip(images, boxes)):
+        if box is None:
+            seen.append(str(Path(image).resolve()))
+            continue
+        from PIL import Image
+
+        from ca2t_core.formats.image_io import grey_outside_box, read_image
+        path = Path(folder) / f"photo{k + 1}_in_box.png"
+        Image.fromarray(grey_outside_box(read_image(image), box)).save(path)
+        seen.append(str(path))
+    return seen
+
+
 def check_mesh(mesh, up="auto") -> None:
     """The mesh file exists, has a format Blender imports here, and (OBJ) holds no NaN vertex or
     dangling face index."""
@@ -229,7 +279,7 @@ def check_mesh(mesh, up="auto") -> None:
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
              points_per_part=0, threshold=0.5, frames=(1, 48), loop=False, amount=1.0, seed=0,
-             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True) -> dict:
+             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True, boxes=None) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
     Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
@@ -245,7 +295,8 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     prediction with ``joints``: every joint's (``name``, ``part``, ``image``, ``motion`` and the
     rest of its prediction; a later joint's ``faces`` index the body's faces left after the
     earlier parts were split off). ``mjcf``: an MJCF folder; ``urdf_frame``: ``blender`` or
-    ``partnet``.
+    ``partnet``. ``boxes``: None, or one object box ``[x0, y0, x1, y1]`` (photo pixels) or None
+    per image: the photo is grey outside it (``--box``).
     """
     images = [image] if isinstance(image, (str, os.PathLike)) else list(image)
     if not images:
@@ -257,12 +308,14 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
             raise InputError(f"image {image} does not exist; pass the photo of the object with its part moved")
     if checkpoint and not os.path.isfile(str(checkpoint)):
         raise InputError(f"checkpoint {checkpoint} does not exist; pass a file written by `ca2t train`")
+    boxes = check_boxes(images, boxes)
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
     from .outputs import OutputPlan
     plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
                        **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}})
-    with plan:  # any error from here on removes every temporary and folder made
+    scratch = tempfile.TemporaryDirectory(prefix="ca2t_box_") if any(b is not None for b in boxes) else nullcontext()
+    with plan, scratch as scratch_dir:  # any error from here on removes every temporary and folder made
         out_tmp = plan.file("--out", out)
         json_tmp = plan.file("--json", json_path) if json_path else None
         urdf_tmp = plan.folder("--urdf", urdf, earlier=_earlier_urdf) if urdf else None
@@ -282,22 +335,28 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         s.frame_start, s.frame_end = int(frames[0]), int(frames[1])
         s.loop, s.extrapolate, s.seed = bool(loop), float(amount), int(seed)
         s.refine = bool(refine)
-        s.image_path = str(Path(images[0]).resolve())
+        seen = boxed_photos(images, boxes, scratch_dir)  # what the network reads: grey outside a --box
+        s.image_path = seen[0]
         from blender_addon import operators  # importable once the add-on is enabled
         if predictor is not None:
             operators.set_predictor(bpy.context, predictor)
         body = import_mesh(bpy, mesh, up)
         _call(bpy.ops.object.ca2t_transfer)
-        for extra in images[1:]:
-            _call(bpy.ops.object.ca2t_add_joint, image=str(Path(extra).resolve()))
+        for extra in seen[1:]:
+            _call(bpy.ops.object.ca2t_add_joint, image=extra)
         from blender_addon import joints
         records = joints.joint_records(body)
         _call(bpy.ops.export_scene.ca2t_gltf, filepath=str(out_tmp))
         from blender_addon.apply import unpack_prediction
         prediction = unpack_prediction(records[0].prediction_json)
+        if boxes[0] is not None:
+            prediction["box"] = list(boxes[0])
         if len(records) > 1:
-            prediction["joints"] = [{"name": j.name, "part": j.part.name, "image": j.image_path,
-                                     **unpack_prediction(j.prediction_json)} for j in records]
+            given = dict(zip(seen, (str(Path(im).resolve()) for im in images)))
+            prediction["joints"] = [{"name": j.name, "part": j.part.name,
+                                     "image": given.get(j.image_path, j.image_path),
+                                     **({"box": list(b)} if b is not None else {}),
+                                     **unpack_prediction(j.prediction_json)} for j, b in zip(records, boxes)]
         if json_tmp:
             json_tmp.write_text(json.dumps(prediction, indent=1))
         if urdf_tmp:

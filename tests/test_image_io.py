@@ -90,3 +90,51 @@ def test_tiny_and_broken_images_are_refused_with_the_reason(tmp_path):
         image_io.load_photo(tmp_path / "text.png")
     with pytest.raises(InputError, match="does not exist"):
         image_io.load_photo(tmp_path / "none.png")
+
+
+# ---- where the object is: --box and the oracle inputs ------------------------------------------
+
+def test_grey_outside_box_keeps_the_box_and_the_photo_size():
+    rng = np.random.default_rng(1)
+    rgb = rng.integers(0, 256, (60, 100, 3)).astype(np.uint8)
+    out = image_io.grey_outside_box(rgb, [20, 10, 60, 40])
+    assert out.shape == rgb.shape  # no crop: the camera geometry stays the photo's
+    grow = 2  # 5% of the longer side (40 px) = 2 px
+    keep = np.zeros((60, 100), bool)
+    keep[10 - grow:40 + grow, 20 - grow:60 + grow] = True
+    np.testing.assert_array_equal(out[keep], rgb[keep])
+    assert (out[~keep] == image_io.BACKGROUND).all()
+
+
+def test_load_photo_greys_in_photo_pixels_before_the_padding(tmp_path):
+    rgb = np.full((40, 80, 3), 250, np.uint8)
+    Image.fromarray(rgb).save(tmp_path / "wide.png")
+    sq = image_io.load_photo(tmp_path / "wide.png", box=[50, 5, 78, 35])
+    assert sq.shape == (80, 80, 3)
+    # the photo sits at rows 20..59 of the square; the box (+2 px) at rows 23..56, columns 48..79
+    assert (sq[25:55, 52:78] == 250).all()
+    assert (sq[25:55, :46] == 128).all() and (sq[:20] == 128).all()
+
+
+def test_bad_boxes_are_refused_with_the_reason():
+    rgb = np.zeros((50, 70, 3), np.uint8)
+    for box, message in [([10, 10, 5, 40], "top-left corner first"), ([0, 0, 71, 20], "outside the 70x50"),
+                         ([-1, 0, 20, 20], "outside"), ([3, 3, 5, 30], "under 4 pixels"),
+                         ([1, 2, 3], "four numbers"), ([0, 0, float("nan"), 9], "finite")]:
+        with pytest.raises(InputError, match=message) as err:
+            image_io.grey_outside_box(rgb, box)
+        assert "\n" not in str(err.value)
+
+
+def test_grey_outside_mask_keeps_the_object_and_its_edge():
+    rgb = np.full((30, 30, 3), 7, np.uint8)
+    mask = np.zeros((30, 30), np.uint8)
+    mask[10:20, 12:15] = 2
+    out = image_io.grey_outside_mask(rgb, mask, margin=1)
+    kept = (out == 7).all(2)
+    assert kept[9:21, 11:16].all() and kept.sum() == 12 * 5
+    assert (out[~kept] == image_io.BACKGROUND).all()
+    with pytest.raises(InputError, match="no object pixel"):
+        image_io.grey_outside_mask(rgb, np.zeros((30, 30)))
+    with pytest.raises(InputError, match="the mask of this image"):
+        image_io.grey_outside_mask(rgb, np.ones((20, 30)))

@@ -149,3 +149,45 @@ def test_demo_writes_the_glb_and_the_preview(inputs, tmp_path):
     right = np.asarray(preview.convert("RGB"))[8:8 + photo.height, 16 + photo.width:16 + 2 * photo.width]
     assert right.std() > 5  # the object is in the predicted view (the distance frames it)
     assert "camera rotation error" in proc.stdout
+
+
+def test_box_greys_the_photo_outside_the_object(inputs, tmp_path):
+    from ca2t_core.formats import image_io
+    from ca2t_core.model.predictor import Predictor
+    from ca2t_headless.transfer import transfer
+    real = Predictor(checkpoint=inputs["checkpoint"])
+    seen = []
+
+    class Spy:  # the real predictor, remembering the image the add-on hands it
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+        def predict(self, image, *args, **kw):
+            seen.append(np.array(image))
+            return real.predict(image, *args, **kw)
+
+    photo = inputs["photo"]
+    h, w = image_io.read_image(photo).shape[:2]
+    box = [w // 4, h // 5, w // 2, (3 * h) // 4]
+    transfer(inputs["obj"], photo, tmp_path / "o.glb", json_path=tmp_path / "p.json", predictor=Spy(),
+             checkpoint=inputs["checkpoint"], boxes=[box])
+    expected = image_io.load_photo(photo, box=box)
+    assert (expected != image_io.load_photo(photo)).any()
+    np.testing.assert_array_equal(seen[0], expected)
+    assert json.loads((tmp_path / "p.json").read_text())["box"] == box
+
+
+def test_bad_box_is_refused_before_any_work(inputs, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(inputs["obj"]),
+                           "--image", str(inputs["photo"]), "--out", str(tmp_path / "o.glb"),
+                           "--box", "10", "10", "100000", "40"],
+                          cwd=S.ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "--box 10 10 100000 40 reaches outside the" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+    from ca2t_core.errors import InputError
+    from ca2t_headless.transfer import transfer
+    with pytest.raises(InputError, match="one --box per --image"):
+        transfer(inputs["obj"], [inputs["photo"], inputs["photo"]], tmp_path / "o.glb", boxes=[[0, 0, 9, 9]],
+                 checkpoint=inputs["checkpoint"])

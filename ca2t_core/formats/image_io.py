@@ -16,6 +16,14 @@ What it does, and why (each is something a photo from a phone or an editor reall
 
 Used by the add-on (and so ``ca2t transfer``); ``read_image`` / ``to_square`` are what evaluation and
 dataset code call for files and arrays. numpy and Pillow only.
+
+Where the object is, when the photo is busy (``ca2t transfer --box X0 Y0 X1 Y1``): everything
+outside the object's box (plus :data:`BOX_MARGIN`) becomes the same flat grey before the photo
+goes to the network. The photo keeps its size, so its camera geometry is exactly the photo's
+(a crop would change the field of view and the centre the network sees). A box is
+``[x0, y0, x1, y1]`` pixels of the upright photo, ``x1`` / ``y1`` one past the last column /
+row (the ``object_box`` of a rendered sample). ``grey_outside_box`` / ``grey_outside_mask`` are
+also the oracle inputs of evaluation: the true object box, the true object mask.
 """
 from __future__ import annotations
 
@@ -25,10 +33,13 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["BACKGROUND", "MIN_SIDE", "check_size", "composite", "load_photo", "read_image", "to_square"]
+__all__ = ["BACKGROUND", "BOX_MARGIN", "MIN_BOX_SIDE", "MIN_SIDE", "check_box", "check_size", "composite",
+           "grey_outside_box", "grey_outside_mask", "load_photo", "read_image", "to_square"]
 
 MIN_SIDE = 32
-BACKGROUND = (128, 128, 128)  # neutral grey: transparent pixels and padding
+BACKGROUND = (128, 128, 128)  # neutral grey: transparent pixels, padding, outside an object box
+BOX_MARGIN = 0.05   # kept around an object box: this share of its longer side (at least 2 px)
+MIN_BOX_SIDE = 4    # pixels: a smaller box holds nothing the network could read
 
 
 def _pillow():
@@ -103,6 +114,68 @@ def to_square(rgb: np.ndarray, background=BACKGROUND) -> np.ndarray:
     return out
 
 
-def load_photo(path) -> np.ndarray:
-    """(S, S, 3) uint8: ``read_image`` padded to a square with ``to_square``."""
-    return to_square(read_image(path))
+def check_box(box, width: int, height: int, name: str = "--box") -> tuple:
+    """``(x0, y0, x1, y1)`` ints of an object box in a ``width`` x ``height`` image (floats are
+    rounded outwards); raises ``InputError`` naming what is wrong: not four numbers, x0 >= x1 or
+    y0 >= y1, outside the image, under :data:`MIN_BOX_SIDE` pixels a side."""
+    try:
+        x0, y0, x1, y1 = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} needs four numbers X0 Y0 X1 Y1 (pixels), got {box!r}") from None
+    if not all(np.isfinite([x0, y0, x1, y1])):
+        raise InputError(f"{name} {x0:g} {y0:g} {x1:g} {y1:g}: the corners must be finite pixel numbers")
+    if x0 >= x1 or y0 >= y1:
+        raise InputError(f"{name} {x0:g} {y0:g} {x1:g} {y1:g}: give the top-left corner first (X0 < X1, "
+                         "Y0 < Y1)")
+    if x0 < 0 or y0 < 0 or x1 > width or y1 > height:
+        raise InputError(f"{name} {x0:g} {y0:g} {x1:g} {y1:g} reaches outside the {width}x{height} photo; "
+                         f"keep 0 <= X0 < X1 <= {width} and 0 <= Y0 < Y1 <= {height}")
+    box = (int(np.floor(x0)), int(np.floor(y0)), int(np.ceil(x1)), int(np.ceil(y1)))
+    if box[2] - box[0] < MIN_BOX_SIDE or box[3] - box[1] < MIN_BOX_SIDE:
+        raise InputError(f"{name} {x0:g} {y0:g} {x1:g} {y1:g} is under {MIN_BOX_SIDE} pixels a side; draw "
+                         "the box around the whole object")
+    return box
+
+
+def grey_outside_box(rgb: np.ndarray, box, margin: float = BOX_MARGIN, background=BACKGROUND) -> np.ndarray:
+    """(H, W, 3) uint8: ``rgb`` with every pixel outside ``box`` ([x0, y0, x1, y1] pixels, checked
+    by :func:`check_box`) widened by ``margin`` times its longer side (at least 2 px) set to
+    ``background``. The image keeps its size: the camera geometry of the photo is unchanged."""
+    h, w = rgb.shape[:2]
+    x0, y0, x1, y1 = check_box(box, w, h)
+    grow = max(2, int(round(margin * max(x1 - x0, y1 - y0))))
+    out = np.empty_like(rgb[..., :3])
+    out[:] = np.asarray(background, np.uint8)
+    ya, yb, xa, xb = max(0, y0 - grow), min(h, y1 + grow), max(0, x0 - grow), min(w, x1 + grow)
+    out[ya:yb, xa:xb] = rgb[ya:yb, xa:xb, :3]
+    return out
+
+
+def grey_outside_mask(rgb: np.ndarray, mask: np.ndarray, margin: int = 2, background=BACKGROUND) -> np.ndarray:
+    """(H, W, 3) uint8: ``rgb`` kept where ``mask`` (H, W; nonzero: the object) is, grown by
+    ``margin`` pixels (the 8-neighbourhood, so the object's edge pixels stay), ``background``
+    elsewhere. Raises ``InputError`` for a mask of another size or with no object pixel."""
+    on = np.asarray(mask) > 0
+    if on.shape != rgb.shape[:2]:
+        raise InputError(f"the object mask is {on.shape[1]}x{on.shape[0]} pixels, the image "
+                         f"{rgb.shape[1]}x{rgb.shape[0]}; give the mask of this image")
+    if not on.any():
+        raise InputError("the object mask has no object pixel; nothing would be left of the photo")
+    for _ in range(int(margin)):
+        p = np.pad(on, 1)
+        on = on | p[:-2, 1:-1] | p[2:, 1:-1] | p[1:-1, :-2] | p[1:-1, 2:] \
+            | p[:-2, :-2] | p[:-2, 2:] | p[2:, :-2] | p[2:, 2:]
+    out = np.empty_like(rgb[..., :3])
+    out[:] = np.asarray(background, np.uint8)
+    out[on] = rgb[..., :3][on]
+    return out
+
+
+def load_photo(path, box=None) -> np.ndarray:
+    """(S, S, 3) uint8: ``read_image`` padded to a square with ``to_square``; ``box``: the
+    object's box in the photo's pixels (``[x0, y0, x1, y1]``, upright), grey outside it
+    (:func:`grey_outside_box`) before the padding."""
+    rgb = read_image(path)
+    if box is not None:
+        rgb = grey_outside_box(rgb, box)
+    return to_square(rgb)

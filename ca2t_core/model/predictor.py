@@ -13,6 +13,7 @@ of the training fov range and the distance that frames the unit box at that fov.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +25,8 @@ from ..geometry.frame import Normalization
 from ..geometry.motion import MotionParams
 from ..refinement.refine import DEFAULT_SETTINGS, RefineSettings
 
-__all__ = ["DEFAULT_WEIGHTS", "PointPrediction", "Prediction", "Predictor", "load_checkpoint", "refine_mode_of"]
+__all__ = ["DEFAULT_WEIGHTS", "PointPrediction", "Prediction", "Predictor", "load_checkpoint", "photo_in_box",
+           "refine_mode_of"]
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "ca2t_net.pt"
 SEG_CHUNK = 8192  # query points per segmentation pass (per-point work is independent in eval)
@@ -253,7 +255,7 @@ class Predictor:
 
     # ---- the mesh path -----------------------------------------------------------------------
     def predict(self, image, vertices, faces, face_parts=None, seed: int = 0, refine=None,
-                object_mask=None, part_mask=None, face_areas=None) -> Prediction:
+                object_mask=None, part_mask=None, face_areas=None, box=None) -> Prediction:
         """Predict the articulation of a rest-state mesh from one image.
 
         ``image``: path or (H, W, 3) uint8 RGB. ``vertices`` (V, 3) in the caller's frame (+Z up,
@@ -263,12 +265,16 @@ class Predictor:
         ``refine``: None (the predictor's mode), True/"full", "snap", False/"raw" (see
         :meth:`refine_points`); ``object_mask``/``part_mask``: optional (H, W) [0, 1] target maps.
         ``face_areas`` (F,): the faces' areas over ``vertices`` when the caller has them (the
-        add-on does), so that a million-face mesh is not measured twice.
+        add-on does), so that a million-face mesh is not measured twice. ``box``: where the
+        object is in a busy photo, ``[x0, y0, x1, y1]`` pixels of ``image`` as given (the upright
+        file, or the array): everything outside it turns grey first (:func:`photo_in_box`).
         """
         from ..geometry.pseudo_parts import pseudo_parts
         from ..geometry.sampling import face_areas as areas_of
         from ..geometry.sampling import sample_labeled, sample_per_part
         v, f, used_vertices = _check_mesh(vertices, faces)
+        if box is not None:
+            image = photo_in_box(image, box)
         if face_parts is None:
             parts = pseudo_parts(v, f, areas=face_areas)
         else:
@@ -341,6 +347,22 @@ class Predictor:
         best = hyps[0]
         out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability)
         return out, best.moving_parts.copy(), hyps
+
+
+def photo_in_box(image, box) -> np.ndarray:
+    """(S, S, 3) uint8: the photo ``image`` (path or (H, W, 3|4) array) grey outside the object
+    ``box`` ([x0, y0, x1, y1] pixels of it, ``formats.image_io.grey_outside_box``), padded to a
+    square. Raises ``InputError`` for a box that does not fit the photo."""
+    from ..formats.image_io import composite, grey_outside_box, read_image, to_square
+    if isinstance(image, (str, os.PathLike)):
+        rgb = read_image(image)
+    else:
+        rgb = np.asarray(image)
+        if rgb.ndim != 3 or rgb.shape[2] not in (3, 4) or rgb.dtype != np.uint8:
+            raise InputError(f"an image with a box must be an (H, W, 3) uint8 array or a file, got "
+                             f"{rgb.dtype} {rgb.shape}")
+        rgb = composite(rgb) if rgb.shape[2] == 4 else rgb
+    return to_square(grey_outside_box(rgb, box))
 
 
 def refine_mode_of(refine) -> str:
