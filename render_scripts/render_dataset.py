@@ -126,7 +126,7 @@ def finish_sample(samples_dir: str, prepared, plan, rgba, render_info: dict, mas
         mask = rp.label_mask(prepared, plan, alpha)
         extra["object_box"] = rp.object_box(mask)
         if plan.clutter is not None:
-            extra["visible_share"] = rp.visible_share(prepared, plan, mask)
+            extra["visible_share"] = rp.visible_share(prepared, plan)
     writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info, extra),
                          mask if masks else None)
     return plan.id

@@ -61,7 +61,7 @@ def main(objects, out, seed, per_object) -> None:
             result["drawn"].append(drawn)
             result["mask"].append(mask)
             result["mask_alone"].append(rp.label_mask(prepared, dataclasses.replace(plan, clutter=None)))
-            result["visible"].append(rp.visible_share(prepared, plan, mask))
+            result["visible"].append(rp.visible_share(prepared, plan))
             result["occluded"].append(bool(plan.clutter["occluded"]))
         objscene.remove()
     np.savez(out, **{k: np.asarray(v) for k, v in result.items()})

@@ -77,7 +77,7 @@ def test_distractor_in_front_is_background_in_the_mask(objects):
     ring = np.zeros_like(covered)  # outside the post's box (and its edge pixels) nothing changes
     ring[max(y0, 0) - 1:y1 + 1, max(x0, 0) - 1:x1 + 1] = True
     assert np.array_equal(mask[~ring], alone[~ring])
-    assert 0.0 < rp.visible_share(prepared, dataclasses.replace(plan, clutter=room), mask) < 1.0
+    assert 0.0 < rp.visible_share(prepared, dataclasses.replace(plan, clutter=room)) < 1.0
 
 
 def test_object_box_is_the_visible_objects_pixel_box():

@@ -138,3 +138,18 @@ def test_grey_outside_mask_keeps_the_object_and_its_edge():
         image_io.grey_outside_mask(rgb, np.zeros((30, 30)))
     with pytest.raises(InputError, match="the mask of this image"):
         image_io.grey_outside_mask(rgb, np.ones((20, 30)))
+
+
+def test_predictor_photo_in_box_reads_files_and_arrays_alike(tmp_path):
+    from ca2t_core.model.predictor import photo_in_box
+    rng = np.random.default_rng(2)
+    rgb = rng.integers(0, 256, (48, 64, 3)).astype(np.uint8)
+    Image.fromarray(rgb).save(tmp_path / "p.png")
+    box = [8, 4, 40, 30]
+    from_file = photo_in_box(tmp_path / "p.png", box)
+    np.testing.assert_array_equal(from_file, image_io.load_photo(tmp_path / "p.png", box=box))
+    np.testing.assert_array_equal(photo_in_box(rgb, box), from_file)
+    rgba = np.concatenate([rgb, np.full((48, 64, 1), 255, np.uint8)], axis=2)
+    np.testing.assert_array_equal(photo_in_box(rgba, box), from_file)
+    with pytest.raises(InputError, match="outside the 64x48"):
+        photo_in_box(rgb, [0, 0, 65, 10])

@@ -132,17 +132,17 @@ def _footprint_radius(d: dict) -> float:
 def footprint_clear(center, radius: float, box_lo, box_hi, gap: float = GAP) -> bool:
     """Whether a circle (``center`` (2,), ``radius``) in the ground plane stays outside the box
     ``[box_lo, box_hi]`` (each (2,)) widened by ``gap``."""
-    c = np.asarray(center, np.float64)
-    lo, hi = np.asarray(box_lo, np.float64) - gap, np.asarray(box_hi, np.float64) + gap
-    outside = np.maximum(np.maximum(lo - c, c - hi), 0.0)
-    return bool(np.hypot(*outside) > radius)
+    # plain floats: placement calls this a few thousand times a sample
+    dx = max(float(box_lo[0]) - gap - float(center[0]), float(center[0]) - float(box_hi[0]) - gap, 0.0)
+    dy = max(float(box_lo[1]) - gap - float(center[1]), float(center[1]) - float(box_hi[1]) - gap, 0.0)
+    return math.hypot(dx, dy) > radius
 
 
 def _clearance(direction, radius: float, lo, hi) -> float:
     """The smallest distance along ``direction`` (unit, (2,)) from the origin at which a circle of
     ``radius`` is clear of the box (bisection: the box holds the origin and is convex)."""
     a, b = 0.0, 20.0
-    for _ in range(40):
+    for _ in range(30):  # to 2e-8 normalized units
         m = 0.5 * (a + b)
         if footprint_clear(m * direction, radius, lo, hi):
             b = m
@@ -395,8 +395,25 @@ def room_pieces(clutter: dict) -> list:
     return pieces
 
 
-def occluder_triangles(clutter: dict) -> np.ndarray:
+def occluder_triangles(clutter: dict, pose=None, object_vertices=None, size: int = 64) -> np.ndarray:
     """(T, 3, 3) the distractors' triangles (normalized frame): what can stand between the camera
-    and the object (walls and floor cannot, see the module docstring)."""
-    tris = [v[t] for v, t, _ in (distractor_mesh(d) for d in clutter.get("distractors", []))]
+    and the object (walls and floor cannot, see the module docstring).
+
+    With ``pose`` (``CameraPose``) and ``object_vertices`` (V, 3, the articulated object), only
+    the distractors that may hide some of it: those whose image box (``size`` px) meets the
+    object's and whose nearest point is nearer than the object's farthest. The others cannot
+    change a z-buffered label of the object, and leaving them out saves their pixels."""
+    meshes = [distractor_mesh(d) for d in clutter.get("distractors", [])]
+    if pose is not None and object_vertices is not None and meshes:
+        uv, depth = pose.project(np.asarray(object_vertices, np.float64).reshape(-1, 3), size, size)
+        lo, hi, far = uv.min(0), uv.max(0), depth.max()
+        kept = []
+        for v, t, m in meshes:
+            duv, dd = pose.project(v, size, size)
+            if not (np.isfinite(duv).all() and (dd > 0).all()):
+                kept.append((v, t, m))  # reaches behind the camera: keep it, the rasterizer decides
+            elif (duv.max(0) >= lo).all() and (duv.min(0) <= hi).all() and dd.min() < far:
+                kept.append((v, t, m))
+        meshes = kept
+    tris = [v[t] for v, t, _ in meshes]
     return np.concatenate(tris) if tris else np.zeros((0, 3, 3))

@@ -44,7 +44,8 @@ __all__ = ["AA_CHOICES", "BACKGROUND_KINDS", "ENGINES", "FIT_MARGIN", "JSON_DECI
            "MASK_MOVING", "MASK_STATIC", "MASK_SUBSAMPLES", "MAX_LIGHTS", "NoMovablePartError",
            "ORIGINAL_MATERIAL_SHARE", "PART_POINTS", "PreparedObject", "SEG_POINTS", "SHAPE_POINTS",
            "SamplePlan", "VAL_SHARE", "add_render_arguments", "atomic_write", "background_image",
-           "composite", "derive_seed", "dumps_json", "finished_samples", "ground_truth_json", "joint_pairs",
+           "composite", "derive_seed", "dumps_json", "finished_samples", "ground_truth_json",
+           "hiding_triangles", "joint_pairs",
            "label_mask", "list_object_folders", "make_splits", "npz_bytes", "object_box", "object_files_done",
            "object_of_sample", "object_points", "object_record", "parse_shard", "plan_look", "plan_sample",
            "sample_id", "sample_joint_value", "sample_seed", "shard_objects", "visible_share", "write_object_files",
@@ -400,11 +401,12 @@ MASK_BACKGROUND, MASK_STATIC, MASK_MOVING = 0, 1, 2
 MASK_SUBSAMPLES = 2
 
 
-def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | None = None) -> np.ndarray:
+def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | None = None,
+               subsamples: int = MASK_SUBSAMPLES) -> np.ndarray:
     """(R, R) uint8 labels of a sample's image: 0 background, 1 static object, 2 moving part.
 
     The articulated triangles are rasterized with the sample's camera and z-buffered
-    (``geometry.raster``, :data:`MASK_SUBSAMPLES` squared samples a pixel, the nearest wins), so
+    (``geometry.raster``, ``subsamples`` squared samples a pixel, the nearest wins), so
     a part hidden behind the body is not labelled, nor the pixels where a distractor of the
     sample's room (``plan.clutter``) stands in front of the object. ``alpha`` (R, R)
     uint8, the render's coverage, makes the object's outline the render's: labels outside it
@@ -418,14 +420,13 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
     tris = rest.copy()
     tris[is_moving] = rest[is_moving] @ matrix[:3, :3].T + matrix[:3, 3]
     labels = np.where(is_moving, MASK_MOVING, MASK_STATIC).astype(np.uint8)
-    clutter = getattr(plan, "clutter", None)
-    if clutter is not None:  # distractors in front hide the object: background in the z-buffer
-        hiding = occluder_triangles(clutter)
+    hiding = hiding_triangles(prepared, plan)
+    if len(hiding):  # distractors in front hide the object: background in the z-buffer
         tris = np.concatenate([tris, hiding])
         labels = np.concatenate([labels, np.full(len(hiding), MASK_BACKGROUND, np.uint8)])
         cull = np.concatenate([cull, np.zeros(len(hiding), bool)])
     out, _ = rasterize_labels(tris, labels, plan.pose, res, background=MASK_BACKGROUND,
-                              subsamples=MASK_SUBSAMPLES, cull=cull)
+                              subsamples=subsamples, cull=cull)
     if alpha is not None:
         inside = np.asarray(alpha) > 127
         out[~inside] = MASK_BACKGROUND
@@ -440,13 +441,27 @@ def label_mask(prepared: PreparedObject, plan: SamplePlan, alpha: np.ndarray | N
     return out
 
 
-def visible_share(prepared: PreparedObject, plan: SamplePlan, mask: np.ndarray) -> float:
-    """The share of the object's pixels that ``mask`` (the sample's labels, its room's distractors
-    in the z-buffer) still shows: 1 where nothing stands in front, 0 for an object hidden or out
-    of the picture."""
-    alone = label_mask(prepared, replace(plan, clutter=None))
+def hiding_triangles(prepared: PreparedObject, plan: SamplePlan) -> np.ndarray:
+    """(T, 3, 3) the triangles of the sample's room that may hide some of the object (its
+    distractors nearer than the object's far side and in its image box; ``clutter.occluder_triangles``)."""
+    clutter = getattr(plan, "clutter", None)
+    if clutter is None or not clutter.get("distractors"):
+        return np.zeros((0, 3, 3))
+    moved = prepared.articulated_vertices(set(plan.moving_links), plan.motion_matrix())
+    return occluder_triangles(clutter, plan.pose, moved, int(plan.resolution))
+
+
+def visible_share(prepared: PreparedObject, plan: SamplePlan) -> float:
+    """The share of the object's pixels that its room's distractors leave visible: 1 where
+    nothing stands in front, 0 for an object hidden or out of the picture. Counted at the pixel
+    centres (a quarter of a mask's samples: a statistic, not a label)."""
+    if not len(hiding_triangles(prepared, plan)):
+        return 1.0  # nothing stands in front (the camera frames the object)
+    alone = label_mask(prepared, replace(plan, clutter=None), subsamples=1)
     total = int((alone > MASK_BACKGROUND).sum())
-    return float((np.asarray(mask) > MASK_BACKGROUND).sum() / total) if total else 0.0
+    if not total:
+        return 0.0
+    return float((label_mask(prepared, plan, subsamples=1) > MASK_BACKGROUND).sum() / total)
 
 
 def object_box(mask: np.ndarray):
