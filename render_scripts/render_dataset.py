@@ -120,13 +120,12 @@ def finish_sample(samples_dir: str, prepared, plan, rgba, render_info: dict, mas
     # photo-like renders hold shadows in the alpha, a room covers it all: the mask is then the
     # rasterized triangles alone
     alpha = None if render_info.get("photo") or plan.clutter is not None else rgba[..., 3]
+    mask = rp.label_mask(prepared, plan, alpha) if masks or plan.clutter is not None else None
     extra = {}
-    mask = None
-    if masks or plan.clutter is not None:  # a room's sample always says where the object is
-        mask = rp.label_mask(prepared, plan, alpha)
-        extra["object_box"] = rp.object_box(mask)
-        if plan.clutter is not None:
-            extra["visible_share"] = rp.visible_share(prepared, plan)
+    if plan.clutter is not None:
+        # where the object is in a busy image (the oracle box of evaluation); the mask of a room
+        # is the z-buffer alone, numpy, so the JSON is the same whichever Blender renders it
+        extra = {"object_box": rp.object_box(mask), "visible_share": rp.visible_share(prepared, plan)}
     writer.commit_sample(samples_dir, plan.id, rgb, rp.ground_truth_json(plan, render_info, extra),
                          mask if masks else None)
     return plan.id
