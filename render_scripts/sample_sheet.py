@@ -10,6 +10,12 @@ motion type and magnitude. If the frames or signs were wrong, outlines would mis
 Runs in the project's Python (numpy + PIL), not in Blender. ``docs/samples_contact_sheet.png`` is
 32 procedural objects (``generate(32, seed=0)``), one image each:
 ``ca2t render --objects OBJ --out DATA --per-object 1 --seed 0``, then this script on ``DATA``.
+
+``docs/samples_clutter_sheet.png`` (``--masks``: the label masks outlined instead, object cyan,
+moving part magenta, the object box white, the visible share in the label): 16 objects
+(``ca2t generate --count 16 --seed 0``) in rooms, ``ca2t render --per-object 1 --seed 2
+--resolution 160 --clutter`` in Workbench (top two rows) and with ``--engine cycles --samples 16
+--photo`` (the same rooms, bottom two rows); ``--data WB --data CYCLES --count 16 --cols 8 --masks``.
 """
 from __future__ import annotations
 
@@ -112,8 +118,26 @@ def contact_sheet(data, out, count: int = 32, cols: int = 8, ids=None, palette: 
                   masks: bool = False, scale: int = 1) -> list:
     """Write a ``cols``-wide sheet of ``count`` samples of dataset ``data`` to ``out``: one sample
     per object first (round robin), so the sheet shows as many objects as it can. Returns ids.
-    ``masks``: outline the label masks (see :func:`annotate`); ``scale``: tiles enlarged."""
+    ``masks``: outline the label masks (see :func:`annotate`); ``scale``: tiles enlarged.
+    ``data`` may be a list of datasets: their sheets one below the other (``count`` each)."""
     from PIL import Image
+    if isinstance(data, (list, tuple)):
+        parts, all_ids = [], []
+        for k, d in enumerate(data):
+            part = Path(out).with_name(f".{Path(out).stem}.part{k}.png")
+            all_ids += contact_sheet(d, part, count, cols, None, False, masks, scale)
+            with Image.open(part) as im:
+                parts.append(im.convert("RGB"))
+            part.unlink()
+        sheet = Image.new("RGB", (max(p.width for p in parts), sum(p.height for p in parts)), (255, 255, 255))
+        y = 0
+        for p in parts:
+            sheet.paste(p, (0, y))
+            y += p.height
+        if palette:
+            sheet = sheet.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        sheet.save(out, optimize=True)
+        return all_ids
     data = Path(data)
     if ids is None:
         by_object = {}
@@ -139,7 +163,8 @@ def contact_sheet(data, out, count: int = 32, cols: int = 8, ids=None, palette: 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--data", required=True, help="a dataset folder written by `ca2t render`")
+    p.add_argument("--data", required=True, action="append", help="a dataset folder written by `ca2t "
+                   "render`; several: their sheets one below the other")
     p.add_argument("--out", required=True, help="PNG to write")
     p.add_argument("--count", type=int, default=32)
     p.add_argument("--cols", type=int, default=8)
@@ -148,7 +173,8 @@ def main(argv=None) -> int:
                    "part magenta) and the object box (white) instead of the projected part")
     p.add_argument("--scale", type=int, default=1, help="enlarge each tile this many times")
     args = p.parse_args(argv)
-    ids = contact_sheet(args.data, args.out, args.count, args.cols, palette=not args.full_colour,
+    data = args.data if len(args.data) > 1 else args.data[0]
+    ids = contact_sheet(data, args.out, args.count, args.cols, palette=not args.full_colour,
                         masks=args.masks, scale=args.scale)
     print(f"wrote {args.out} with {len(ids)} samples")
     return 0
