@@ -54,6 +54,7 @@ NUMBER_RULES = {
     "magnitude_range": (lambda v: all(map(_finite, v)) and 0.0 <= v[0] <= v[1] <= 1.0,
                         "two shares of the joint range, 0 <= LOW <= HIGH <= 1"),
     "joint_swap": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a share from 0 to 1"),
+    "clutter": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a share of the images from 0 to 1"),
     "joint_share": (lambda v: _finite(v) and 0.0 <= v <= 1.0, "a share from 0 to 1"),
     "jobs": (lambda v: v >= 1, "at least 1"),
     "objects_per_process": (lambda v: v >= 1, "at least 1"),

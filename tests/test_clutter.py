@@ -112,3 +112,16 @@ def test_room_pieces_hold_their_shades(objects):
         faces, mats = np.asarray(piece["faces"]), np.asarray(piece["materials"])
         assert len(faces) == len(mats) and mats.min() >= 0 and mats.max() < len(piece["colors"])
         assert faces.max() < len(piece["vertices"])
+
+
+@pytest.mark.parametrize("value", ["1.5", "-0.1", "nan"])
+def test_clutter_share_outside_0_to_1_is_refused_in_one_line(tmp_path, value):
+    import subprocess
+    import sys
+    from pathlib import Path
+    (tmp_path / "objs").mkdir()
+    proc = subprocess.run([sys.executable, "-m", "ca2t_core", "render", "--objects", str(tmp_path / "objs"),
+                           "--out", str(tmp_path / "out"), "--per-object", "1", "--seed", "0", "--clutter", value],
+                          cwd=Path(__file__).resolve().parent.parent, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and f"--clutter {float(value)}: must be a share" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()

@@ -2,13 +2,15 @@
 
     clutter = plan_clutter(rng, articulated_vertices, pose)      # plain data, in the sample JSON
     pieces = room_pieces(clutter)         # meshes the renderer builds (floor, walls, distractors)
-    tris = occluder_triangles(clutter)    # (T, 3, 3): what the label mask z-buffers as background
+    tris = occluder_triangles(clutter, pose, articulated_vertices, size)  # (T, 3, 3): what the label
+                                          # mask z-buffers as background (the distractors that can hide it)
 
 Photos are taken in rooms: the object stands on a floor in front of one or two walls (a corner),
 with 1-5 furniture-like distractors (boxes, cylinders, shelves, tables, stacks of boxes) beside
 and behind it, and in :data:`OCCLUDER_SHARE` of the images one low distractor in front that hides
-part of it. Everything is in the normalized object frame of the sample; nothing touches the
-articulated object: the floor is just below its lowest articulated point, the walls beyond its
+part of it (where one fits between the camera and the object: about one image in eight).
+Everything is in the normalized object frame of the sample; nothing touches the articulated
+object: the floor is just below its lowest articulated point, the walls beyond its
 articulated bounding box, the distractors' footprints (circles in the ground plane) outside that
 box widened by :data:`GAP`. The camera is the sample's, so the framing is as without clutter.
 

@@ -183,8 +183,6 @@ def render(args) -> dict:
         raise InputError("ca2t render needs --objects DIR and --per-object K (or --splits-only)")
     if args.per_object < 1:
         raise InputError("--per-object must be at least 1")
-    if not 0.0 <= float(args.clutter) <= 1.0:
-        raise InputError(f"--clutter {args.clutter}: the share of images set in a room, from 0 to 1")
     resolve_paths(args)
     shard_i, shard_n = rp.parse_shard(args.shard)
     every = rp.list_object_folders(args.objects)

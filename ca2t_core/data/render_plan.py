@@ -122,7 +122,7 @@ def add_render_arguments(p: argparse.ArgumentParser, required: bool = True) -> N
                    "environment light and bump-textured materials")
     p.add_argument("--clutter", type=float, nargs="?", const=1.0, default=cfg.clutter_share, metavar="P",
                    help="share of the images set in a room: floor and walls of varied paint and texture, "
-                   "1-5 distractor objects beside and behind the object, in 15%% of them one partly in "
+                   "1-5 distractor objects beside and behind the object, in about one in eight one partly in "
                    "front (default 0; --clutter alone: every image). The label masks count all of it "
                    "as background; Workbench and Cycles --photo")
     p.add_argument("--joint-swap", type=float, default=cfg.joint_swap_share, metavar="P",
