@@ -91,6 +91,8 @@ def script_arguments(args, extra=()) -> list:
         out.append("--all-joints")
     if args.photo:
         out.append("--photo")
+    if args.clutter:
+        out += ["--clutter", repr(float(args.clutter))]
     return out + list(extra)
 
 
