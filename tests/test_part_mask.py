@@ -74,13 +74,17 @@ def test_train_mask_trains_resumes_exports_and_loads(tmp_path):
     assert main(args + ["--max-steps", "2"]) == 0
     first = torch.load(out, map_location="cpu", weights_only=True)
     assert first["state"]["step"] == 2
-    assert main(args + ["--max-steps", "4", "--resume", "--export-fp16", str(tmp_path / "w.pt")]) == 0
+    rooms = _with_label_masks(make_dataset(tmp_path / "rooms", n_objects=3, views=2, resolution=64, seed=3))
+    assert main(args + ["--data", str(rooms), "--max-steps", "4", "--resume", "--export-fp16",
+                        str(tmp_path / "w.pt")]) == 0
     second = torch.load(out, map_location="cpu", weights_only=True)
     assert second["state"]["step"] == 4 and second["state"]["runs"] == 2
     assert any(not torch.equal(first["model"][k], second["model"][k]) for k in first["model"]
                if first["model"][k].is_floating_point())
     log = [json.loads(line) for line in (tmp_path / "mask.log.jsonl").read_text().splitlines()]
     assert [r["event"] for r in log if r["event"] in ("config", "resume")] == ["config", "resume"]
+    resumed = [r for r in log if r["event"] == "resume"][0]
+    assert log[0]["train_images"] == 6 and resumed["train_images"] == 8   # + one train object x 2 views
     assert any(r["event"] == "val" and 0.0 <= r["val_moving_iou"] <= 1.0 for r in log)
     estimator = PartMaskEstimator.load(tmp_path / "w.pt")
     pts, lab = _two_boxes()

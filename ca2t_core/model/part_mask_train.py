@@ -1,6 +1,6 @@
 """``ca2t train-mask``: train the moving-part mask estimator (``part_mask``) on a rendered dataset.
 
-    ca2t train-mask --data DIR --out CHECKPOINT [--val DIR] [--resume] [--time-budget MINUTES]
+    ca2t train-mask --data DIR [--data DIR ...] --out CHECKPOINT [--val DIR] [--resume] [--time-budget MINUTES]
                     [--max-steps N] [--threads N] [--lr LR] [--export-fp16 PATH]
 
 Per training image: the rest-state points of its object drawn (``part_mask.draw_rest``) at a
@@ -56,7 +56,9 @@ GUESS_SHARE = 0.5
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", required=True, help="rendered dataset folder with label masks (ca2t render --out)")
+    p.add_argument("--data", required=True, action="append",
+                   help="rendered dataset folder with label masks (ca2t render --out); repeat to train on several "
+                   "(e.g. plain and --clutter sets), each image drawn alike")
     p.add_argument("--out", required=True, help="checkpoint to write (e.g. runs/part_mask.pt)")
     p.add_argument("--val", default=None, metavar="DIR",
                    help="dataset whose images validate (default: the O-split val part of --data)")
@@ -242,11 +244,12 @@ def train_mask(args) -> None:
     torch.set_num_threads(max(1, int(args.threads)))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    train_ids, _ = present_samples(args.data, "o_split", "train", "ca2t train-mask")
+    roots = list(args.data)
+    train_ids = {root: present_samples(root, "o_split", "train", "ca2t train-mask")[0] for root in roots}
     if args.val:
         val_root, val_ids = args.val, list_sample_ids(args.val)
     else:
-        val_root, val_ids = args.data, present_samples(args.data, "o_split", "val", "ca2t train-mask")[0]
+        val_root, val_ids = roots[0], present_samples(roots[0], "o_split", "val", "ca2t train-mask")[0]
     val_ids = [val_ids[int(k)] for k in np.linspace(0, len(val_ids) - 1, min(VAL_IMAGES, len(val_ids)))]
     config = MaskNetConfig()
     model = build_mask_net(config)
@@ -269,7 +272,10 @@ def train_mask(args) -> None:
     for g in opt.param_groups:
         g["lr"] = args.lr
     state["runs"] = int(state.get("runs", 0)) + 1
-    train = MaskSampler(_dataset(args.data, train_ids), config.size, args.seed)
+    train = [MaskSampler(_dataset(root, ids), config.size, args.seed) for root, ids in train_ids.items()]
+    n_train = sum(len(ids) for ids in train_ids.values())
+    owner = np.repeat(np.arange(len(train)), [len(ids) for ids in train_ids.values()])
+    first = np.concatenate([[0], np.cumsum([len(ids) for ids in train_ids.values()])])
     val_sampler = MaskSampler(_dataset(val_root, val_ids), config.size, args.seed + 1)
     val = validation_set(val_sampler, range(len(val_ids)), args.seed)
     rng = np.random.default_rng([args.seed, state["step"], state["runs"]])
@@ -281,7 +287,7 @@ def train_mask(args) -> None:
     write(event="resume" if state["step"] else "config", run=state["runs"], config=config.to_dict(),
           batch=BATCH, lr=args.lr, draw_points=DRAW_POINTS, moving_pos_weight=MOVING_POS_WEIGHT,
           dice_weight=DICE_WEIGHT, pose_error_scales=POSE_ERROR_SCALES, guess_share=GUESS_SHARE,
-          train_images=len(train_ids), val_images=len(val_ids), data=str(args.data), val=str(val_root),
+          train_images=n_train, val_images=len(val_ids), data=[str(r) for r in roots], val=str(val_root),
           threads=torch.get_num_threads(), step=state["step"], seconds=round(state["seconds"], 1))
     budget = args.time_budget * 60.0 if args.time_budget else None
     run_start = time.perf_counter()
@@ -290,8 +296,8 @@ def train_mask(args) -> None:
 
     def checkpoint():
         state["seconds"] = base_seconds + time.perf_counter() - run_start
-        record = {"step": state["step"], "seconds": round(state["seconds"], 1), "data": str(args.data),
-                  "train_images": len(train_ids), **state.get("val", {})}
+        record = {"step": state["step"], "seconds": round(state["seconds"], 1), "data": [str(r) for r in roots],
+                  "train_images": n_train, **state.get("val", {})}
         ck = {"format": CHECKPOINT_FORMAT, "model": model.state_dict(), "optimizer": opt.state_dict(),
               "state": state, "config": config.to_dict(), "record": record}
         _atomic_save(ck, out)
@@ -307,13 +313,12 @@ def train_mask(args) -> None:
     model.train()
     data_s = model_s = 0.0
     sums = {}
-    n_train = len(train_ids)
     while True:
         if (budget and time.perf_counter() - run_start >= budget) or \
                 (args.max_steps and state["step"] >= args.max_steps):
             break
         t0 = time.perf_counter()
-        items = [train.sample(int(i), rng) for i in rng.integers(n_train, size=BATCH)]
+        items = [train[owner[i]].sample(int(i - first[owner[i]]), rng) for i in rng.integers(n_train, size=BATCH)]
         photos, drawings, targets, known, _ = zip(*items)
         t1 = time.perf_counter()
         logits = model(torch.from_numpy(np.stack(photos)), torch.from_numpy(np.stack(drawings)))
