@@ -36,7 +36,7 @@ from ..refinement.hypothesis_view import Window
 from .part_mask import MASK_CHANNELS, MASK_FORMAT, MaskNetConfig, build_mask_net, estimator_inputs
 
 __all__ = ["CHECKPOINT_FORMAT", "MaskSampler", "add_arguments", "inference_like_pose", "mask_losses", "run",
-           "train_mask", "validate_masks"]
+           "draw_mask_curve", "train_mask", "validate_masks"]
 
 CHECKPOINT_FORMAT = "ca2t-part-mask-checkpoint/1"
 BATCH = 32
@@ -346,8 +346,59 @@ def train_mask(args) -> None:
     bar.close()
     validate()
     ck = checkpoint()
+    draw_mask_curve(log_path, out.with_name(out.stem + ".curve.png"), {"target": 0.70})
     print(f"part-mask: {state['step']} steps, validation moving-part IoU {state['val']['val_moving_iou']:.3f} "
           f"(whole image {state['val']['val_moving_iou_image64']:.3f}) -> {out}")
     if args.export_fp16:
         size = export_fp16(ck, args.export_fp16)
         print(f"fp16 weights: {args.export_fp16} ({size / 1e6:.1f} MB)")
+
+
+CURVE_SERIES = (("val_moving_iou_image64", "moving part, whole image", (214, 39, 40), 3),
+                ("val_moving_iou", "moving part, window", (255, 127, 14), 1),
+                ("val_vacated_iou", "vacated region", (44, 160, 44), 1),
+                ("val_object_iou", "object", (31, 119, 180), 1))
+
+
+def draw_mask_curve(log_path, png_path, reference: dict = None, size=(900, 420)) -> None:
+    """The validation IoUs of a ``train-mask`` log over training hours (all runs of it: grey
+    lines where a run resumed), with ``reference`` {label: IoU} drawn as dotted levels (PIL)."""
+    from PIL import Image, ImageDraw
+    vals, resumes = [], []
+    for line in Path(log_path).read_text().splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if rec.get("event") == "val":
+            vals.append(rec)
+        elif rec.get("event") == "resume":
+            resumes.append(rec.get("seconds", 0.0))
+    w, h = size
+    img = Image.new("RGB", size, "white")
+    d = ImageDraw.Draw(img)
+    left, right, top, bottom = 50, w - 220, 20, h - 40
+    d.rectangle([left, top, right, bottom], outline=(160, 160, 160))
+    hours = max([v["seconds"] for v in vals] + [1.0]) / 3600.0
+    sx = lambda s: left + s / 3600.0 / hours * (right - left)
+    sy = lambda v: bottom - v * (bottom - top)
+    for g in (0.25, 0.5, 0.75):
+        d.line([(left, sy(g)), (right, sy(g))], fill=(225, 225, 225))
+        d.text((10, sy(g) - 6), f"{g:.2f}", fill=(90, 90, 90))
+    for s in resumes:
+        d.line([(sx(s), top), (sx(s), bottom)], fill=(200, 200, 200))
+    for j, (label, level) in enumerate((reference or {}).items()):
+        for x in range(left, right, 8):
+            d.line([(x, sy(level)), (x + 3, sy(level))], fill=(120, 120, 120))
+        d.text((right + 10, top + 15 * (len(CURVE_SERIES) + j)), f"{label} {level:.2f}", fill=(120, 120, 120))
+    for j, (key, name, colour, width) in enumerate(CURVE_SERIES):
+        pts = [(sx(r["seconds"]), sy(r[key])) for r in vals if r.get(key) is not None]
+        if len(pts) >= 2:
+            d.line(pts, fill=colour, width=width)
+        d.text((right + 10, top + 15 * j), name, fill=colour)
+    d.text((left, bottom + 10), "0 h", fill=(90, 90, 90))
+    d.text((right - 60, bottom + 10), f"{hours:.1f} h", fill=(90, 90, 90))
+    d.text((left + 5, top + 5), "part-mask estimator: validation IoU (held-out objects)", fill=(90, 90, 90))
+    tmp = Path(png_path).with_name(Path(png_path).name + ".tmp.png")
+    img.save(tmp)
+    os.replace(tmp, png_path)
