@@ -23,6 +23,7 @@ from mathutils import Matrix
 
 from ca2t_core.editing import articulation_plan as plan
 from ca2t_core.errors import InputError
+from ca2t_core.formats import prediction_json
 from ca2t_core.geometry.motion import MotionParams
 from ca2t_core.geometry.pseudo_parts import renumbered
 
@@ -531,51 +532,21 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
 
 
 def pack_prediction(d: dict) -> str:
-    """The prediction dict as stored on the object: each part's ``faces`` list is replaced by
-    one ``face_parts`` array (the part of every polygon, int32, zlib, base64), a few KB where
-    the lists took 652 KB at 95k faces. :func:`unpack_prediction` gives the dict back."""
-    import base64
-    import zlib
-    d = json.loads(json.dumps(d))  # a copy
-    parts = d.get("parts", [])
-    if parts and all("faces" in p for p in parts):
-        n = sum(len(p["faces"]) for p in parts)
-        ids = np.full(n, -1, np.int32)
-        for i, p in enumerate(parts):
-            ids[np.asarray(p.pop("faces"), dtype=np.int64)] = i
-        d["face_parts"] = {"encoding": "int32-zlib-base64",
-                           "data": base64.b64encode(zlib.compress(ids.tobytes(), 6)).decode()}
-    return json.dumps(d)
+    """The prediction dict as stored on the object (``prediction_json.pack``: the face lists
+    packed into one array)."""
+    return prediction_json.pack(d)
 
 
 def packed_prediction(prediction, poly_parts, split) -> str:
-    """``pack_prediction(prediction_dict(prediction, poly_parts, split))`` without the per-part
-    face lists in between (a million faces: the lists and their JSON copy took a second): the
-    parts' fields and ``split``, then ``poly_parts`` packed. The same text, character for
-    character."""
-    import base64
-    import zlib
-    d = json.loads(json.dumps(prediction.to_dict(faces=False)))  # the JSON types, as pack's copy
-    for i, part in enumerate(d.get("parts", [])):
-        part["split"] = bool(split[i])
-    if d.get("parts"):
-        ids = np.asarray(poly_parts, dtype=np.int32)
-        d["face_parts"] = {"encoding": "int32-zlib-base64",
-                           "data": base64.b64encode(zlib.compress(ids.tobytes(), 6)).decode()}
-    return json.dumps(d)
+    """``pack_prediction(prediction_dict(prediction, poly_parts, split))`` without the face lists
+    in between (``prediction_json.packed``)."""
+    return prediction_json.packed(prediction, poly_parts, split)
 
 
 def unpack_prediction(text: str) -> dict:
-    """The stored prediction with every part's ``faces`` (polygon indices) back in place."""
-    import base64
-    import zlib
-    d = json.loads(text or "{}")
-    packed = d.pop("face_parts", None)
-    if packed is not None:
-        ids = np.frombuffer(zlib.decompress(base64.b64decode(packed["data"])), np.int32)
-        for i, p in enumerate(d.get("parts", [])):
-            p["faces"] = np.flatnonzero(ids == i).tolist()
-    return d
+    """The stored prediction with every part's ``faces`` (polygon indices) back in place
+    (``prediction_json.unpack``: one of another format is refused with the reason)."""
+    return prediction_json.unpack(text)
 
 
 def prediction_dict(prediction, poly_parts, split) -> dict:

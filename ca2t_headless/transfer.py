@@ -17,7 +17,6 @@ bpy is imported inside :func:`run` / :func:`transfer` only (``ca2t --help`` stay
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -293,13 +292,13 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         from blender_addon import joints
         records = joints.joint_records(body)
         _call(bpy.ops.export_scene.ca2t_gltf, filepath=str(out_tmp))
-        from blender_addon.apply import unpack_prediction
-        prediction = unpack_prediction(records[0].prediction_json)
+        from ca2t_core.formats import prediction_json
+        prediction = prediction_json.unpack(records[0].prediction_json)
         if len(records) > 1:
             prediction["joints"] = [{"name": j.name, "part": j.part.name, "image": j.image_path,
-                                     **unpack_prediction(j.prediction_json)} for j in records]
+                                     **prediction_json.unpack(j.prediction_json)} for j in records]
         if json_tmp:
-            json_tmp.write_text(json.dumps(prediction, indent=1))
+            json_tmp.write_text(prediction_json.dumps(prediction))
         if urdf_tmp:
             from blender_addon import export
             export.export_urdf(bpy.context, body, str(urdf_tmp), overwrite=True, frame=urdf_frame)

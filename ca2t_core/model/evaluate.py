@@ -122,7 +122,8 @@ def run(args) -> int:
                          "critic": None if mode != "full" or predictor.critic is None else str(predictor.critic.path),
                          "missing_samples": len(missing), "seconds": round(seconds, 2),
                          "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
-                         "threads": torch.get_num_threads()}
+                         "threads": torch.get_num_threads(),
+                         "refine_settings": None if mode == "raw" else predictor.refine_settings.to_dict()}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
     print(format_table(table, args.split))

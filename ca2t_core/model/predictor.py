@@ -51,27 +51,19 @@ class Prediction:
     face_parts: np.ndarray
     point_probabilities: np.ndarray = field(default=None, repr=False)  # (P, K) or (F,) per face
     hypotheses: list = field(default_factory=list, repr=False)  # refine.Hypothesis, best first ([] unrefined)
+    refine_settings: RefineSettings = field(default=None, repr=False)  # what refinement ran with (None unrefined)
 
     def moving_faces(self) -> np.ndarray:
         """(F,) bool: faces of the moving parts."""
         return self.moving_parts[self.face_parts]
 
     def to_dict(self, faces: bool = True) -> dict:
-        """The transfer JSON (``CONVENTIONS.md``): ``motion``, ``motion_normalized``, ``pose``,
-        ``parts`` [{``faces``, ``probability``, ``moving``}], plus ``normalization``.
+        """The prediction JSON (``formats.prediction_json``, docs/conventions.md): ``format``,
+        ``motion``, ``motion_normalized``, ``pose``, ``parts`` [{``faces``, ``probability``,
+        ``movable_share``, ``moving``}], ``normalization``, ``hypotheses``, ``refine_settings``.
         ``faces=False`` leaves out each part's face list (the add-on stores them packed)."""
-        parts = []
-        for p in range(len(self.moving_parts)):
-            part = {"faces": np.flatnonzero(self.face_parts == p).tolist()} if faces else {}
-            part.update({"probability": float(self.part_probabilities[p]),
-                         "movable_share": float(self.part_movable_share[p]),
-                         "moving": bool(self.moving_parts[p])})
-            parts.append(part)
-        out = {"motion": self.motion.to_dict(), "motion_normalized": self.motion_normalized.to_dict(),
-               "pose": self.pose.to_dict(), "parts": parts, "normalization": self.normalization.to_dict()}
-        if self.hypotheses:
-            out["hypotheses"] = [h.to_dict() for h in self.hypotheses]
-        return out
+        from ..formats import prediction_json
+        return prediction_json.encode(self, faces)
 
 
 @dataclass
@@ -315,7 +307,7 @@ class Predictor:
         return Prediction(pose=pose, motion=motion, motion_normalized=pp.motion,
                           normalization=norm, part_probabilities=mean, part_movable_share=share,
                           moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs,
-                          hypotheses=hypotheses)
+                          hypotheses=hypotheses, refine_settings=None if mode == "raw" else self.refine_settings)
 
     # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refinement.refine) ------
     def refine_points(self, image, pp: PointPrediction, points, labels, part_probabilities, moving,

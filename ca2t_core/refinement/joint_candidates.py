@@ -19,6 +19,8 @@ never passes through the body. This module turns that into a finite list of join
 
 Points only (the rest-state surface samples the network already uses), so the same code serves a
 user's mesh and a rendered dataset's stored points. numpy only; one grid is a few milliseconds.
+The tuning values are the fields of :class:`CandidateSettings` (defaults: the constants below),
+which ``RefineSettings.candidates`` carries.
 """
 from __future__ import annotations
 
@@ -28,10 +30,11 @@ import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 
-__all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "FRAME_ALIGNED_SLACK", "GRID_CELLS", "GRID_PAD",
-           "JointCandidate", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT", "PENETRATION_POINTS", "PLANE_BIN",
-           "PLANE_MIN_SHARE", "PartBox", "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines",
-           "joint_candidates", "oriented_box", "slab_edge_lines"]
+__all__ = ["ATTACH_RADIUS", "BodyGrid", "CandidateSettings", "DEFAULT_CANDIDATES", "DEFAULT_MAGNITUDE",
+           "FRAME_ALIGNED_SLACK", "GRID_CELLS", "GRID_PAD", "JointCandidate", "PENETRATION_FRACTIONS",
+           "PENETRATION_LIMIT", "PENETRATION_POINTS", "PLANE_BIN", "PLANE_MIN_SHARE", "PartBox", "SAME_LINE",
+           "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines", "joint_candidates", "oriented_box",
+           "slab_edge_lines"]
 
 GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
                              # unit box, coarse enough that a few thousand samples close the shell
@@ -51,6 +54,35 @@ PLANE_MIN_SHARE = 0.2        # the main plane must hold this share of the part's
 ATTACH_RADIUS = 0.03         # part points this close to the body are where the part is attached
 PENETRATION_POINTS = 192     # part points tested (evenly strided), enough for a share of a few percent
 DEFAULT_MAGNITUDE = {REVOLUTE: np.radians(60.0), PRISMATIC: 0.25}  # when the prediction is of the other type
+SAME_LINE = 0.01             # lines of one direction closer than this (normalized units) are listed once
+
+
+@dataclass(frozen=True)
+class CandidateSettings:
+    """The tuning values of :func:`joint_candidates`, one field per constant above (same
+    meaning and unit): the grid (``grid_cells``, ``grid_pad``), the box (``frame_aligned_slack``),
+    the penetration test (``penetration_fractions``, ``penetration_points``, ``penetration_limit``,
+    ``slide_penetration_limit``, ``small_part``), the slab and attachment lines (``plane_bin``,
+    ``plane_min_share``, ``attach_radius``), the magnitudes tested for the type the prediction is
+    not (``default_revolute`` radians, ``default_prismatic`` normalized units) and ``same_line``."""
+
+    grid_cells: int = GRID_CELLS
+    grid_pad: float = GRID_PAD
+    frame_aligned_slack: float = FRAME_ALIGNED_SLACK
+    penetration_fractions: tuple = PENETRATION_FRACTIONS
+    penetration_points: int = PENETRATION_POINTS
+    penetration_limit: float = PENETRATION_LIMIT
+    slide_penetration_limit: float = SLIDE_PENETRATION_LIMIT
+    small_part: float = SMALL_PART
+    plane_bin: float = PLANE_BIN
+    plane_min_share: float = PLANE_MIN_SHARE
+    attach_radius: float = ATTACH_RADIUS
+    default_revolute: float = float(DEFAULT_MAGNITUDE[REVOLUTE])
+    default_prismatic: float = float(DEFAULT_MAGNITUDE[PRISMATIC])
+    same_line: float = SAME_LINE
+
+
+DEFAULT_CANDIDATES = CandidateSettings()
 
 
 @dataclass(frozen=True)
@@ -74,7 +106,7 @@ class PartBox:
         return out
 
 
-def oriented_box(points) -> PartBox:
+def oriented_box(points, slack: float = FRAME_ALIGNED_SLACK) -> PartBox:
     """The box of (N, 3) points: frame-aligned unless the PCA box is clearly tighter.
 
     Volumes are compared with a small thickness floor (a flat door has zero volume).
@@ -92,7 +124,7 @@ def oriented_box(points) -> PartBox:
     def volume(half):
         return float(np.prod(np.maximum(2.0 * half, floor)))
     pca = PartBox(((llo + lhi) / 2.0) @ vt, vt, (lhi - llo) / 2.0)
-    return pca if volume(pca.half) * FRAME_ALIGNED_SLACK < volume(aligned.half) else aligned
+    return pca if volume(pca.half) * slack < volume(aligned.half) else aligned
 
 
 _SHELLS = {}   # (cells, pad, point count, hash of the sorted points) -> (lo, h, shape, inside)
@@ -251,28 +283,32 @@ class JointCandidate:
         return self.penetration > self.limit
 
 
-def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid = None) -> list:
+def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid = None,
+                     settings: CandidateSettings = DEFAULT_CANDIDATES) -> list:
     """Every candidate joint of a part, in both directions, with its penetration and contact.
 
     ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
     ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
-    default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
-    direction (a flat part's coincident edges) are listed once. Returns 52 revolute + 6
-    prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
+    default ``settings.default_revolute`` / ``default_prismatic``. Lines closer than
+    ``settings.same_line`` to an earlier one with the same direction (a flat part's coincident
+    edges) are listed once. Returns 52 revolute + 6 prismatic candidates at most, blocked ones
+    included (see :attr:`JointCandidate.blocked`). ``settings``: :class:`CandidateSettings` (a
+    given ``grid`` keeps its own cells and pad).
     """
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
-    tested = part[::max(1, len(part) // PENETRATION_POINTS)]
-    mags = dict(DEFAULT_MAGNITUDE)
+    tested = part[::max(1, len(part) // settings.penetration_points)]
+    mags = {REVOLUTE: settings.default_revolute, PRISMATIC: settings.default_prismatic}
     mags.update({k: abs(float(v)) for k, v in (magnitudes or {}).items() if v and np.isfinite(v)})
-    grid = grid or BodyGrid(body_points, part)
-    box = oriented_box(part)
+    grid = grid or BodyGrid(body_points, part, settings.grid_cells, settings.grid_pad)
+    box = oriented_box(part, settings.frame_aligned_slack)
     lines = [(p, d, hl, "edge") for p, d, hl in box.edge_lines()]
     lines += [(box.center.copy(), box.axes[k].copy(), float(box.half[k]), "centre") for k in range(3)]
-    lines += [(p, d, hl, "slab") for p, d, hl in slab_edge_lines(part, box)]
-    lines += [(p, d, hl, "attach") for p, d, hl in attachment_lines(part, body_points, box)]
+    lines += [(p, d, hl, "slab") for p, d, hl in slab_edge_lines(part, box, settings.plane_bin,
+                                                                 settings.plane_min_share)]
+    lines += [(p, d, hl, "attach") for p, d, hl in attachment_lines(part, body_points, box, settings.attach_radius)]
     kept = []
     for p, d, hl, kind in lines:
-        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < 0.01
+        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < settings.same_line
                for p2, d2, _, _ in kept):
             continue
         kept.append((p, d, hl, kind))
@@ -284,16 +320,19 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
             contact = float(grid.lookup(grid.near_body, along).mean())
         for sign in (1.0, -1.0):
             m = MotionParams(REVOLUTE, sign * d, p, mags[REVOLUTE])
-            out.append(JointCandidate(m, kind, contact, grid.penetration(tested, m)))
-    slide_limit = 1.0 if 2.0 * float(box.half.max()) < SMALL_PART else SLIDE_PENETRATION_LIMIT
+            out.append(JointCandidate(m, kind, contact, grid.penetration(tested, m, settings.penetration_fractions),
+                                      settings.penetration_limit))
+    slide_limit = 1.0 if 2.0 * float(box.half.max()) < settings.small_part else settings.slide_penetration_limit
     for k in range(3):
         for sign in (1.0, -1.0):
             m = MotionParams(PRISMATIC, sign * box.axes[k], box.center, mags[PRISMATIC])
-            out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m), slide_limit))
+            out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m, settings.penetration_fractions),
+                                      slide_limit))
     return out
 
 
-def slab_edge_lines(part_points, box: PartBox) -> list:
+def slab_edge_lines(part_points, box: PartBox, plane_bin: float = PLANE_BIN,
+                    min_share: float = PLANE_MIN_SHARE) -> list:
     """The edges of the part's main face planes, as (point, direction, half length) triples.
 
     A face plane is a histogram bin (:data:`PLANE_BIN`) along a box axis that holds at least
@@ -309,16 +348,16 @@ def slab_edge_lines(part_points, box: PartBox) -> list:
     best = None
     for k in range(3):
         x = local[:, k]
-        n_bins = max(1, int(np.ceil((x.max() - x.min()) / PLANE_BIN)))
+        n_bins = max(1, int(np.ceil((x.max() - x.min()) / plane_bin)))
         counts, edges = np.histogram(x, bins=n_bins)
         if best is None or counts.max() > best[1].max():
             best = (k, counts, edges)
     k, counts, edges = best
     i, j = [a for a in range(3) if a != k]
     out = []
-    for b in np.flatnonzero(counts >= PLANE_MIN_SHARE * len(p))[:2]:
+    for b in np.flatnonzero(counts >= min_share * len(p))[:2]:
         c = 0.5 * (edges[b] + edges[b + 1])
-        on = np.abs(local[:, k] - c) <= PLANE_BIN
+        on = np.abs(local[:, k] - c) <= plane_bin
         lo, hi = local[on].min(0), local[on].max(0)
         for along, across in ((i, j), (j, i)):
             mid = 0.5 * (lo[along] + hi[along])
@@ -329,7 +368,7 @@ def slab_edge_lines(part_points, box: PartBox) -> list:
     return out
 
 
-def attachment_lines(part_points, body_points, box: PartBox) -> list:
+def attachment_lines(part_points, body_points, box: PartBox, radius: float = ATTACH_RADIUS) -> list:
     """Lines along the 3 box axes through the centroid of the part's points within
     :data:`ATTACH_RADIUS` of the body: a lever, a spout or a handle turns about where it meets
     the body, not about its box. Empty when the part touches the body nowhere."""
@@ -338,7 +377,7 @@ def attachment_lines(part_points, body_points, box: PartBox) -> list:
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
     if len(body) == 0 or len(part) == 0:
         return []
-    dist, _ = cKDTree(body).query(part, distance_upper_bound=ATTACH_RADIUS)
+    dist, _ = cKDTree(body).query(part, distance_upper_bound=radius)
     touching = part[np.isfinite(dist)]
     if len(touching) < 3:
         return []

@@ -11,9 +11,11 @@ they explain the photo plus a small prior for agreeing with the network). The fi
 is the answer, the rest are runners-up. Everything is in the normalized frame.
 
 Every tuning value (how many lines and parts are tried, the weights of the prior, the magnitude
-gain, the render budgets, the critic's share) is a field of :class:`RefineSettings`, passed
-through ``refine()`` and the ``Predictor``; the defaults are what the shipped weights were tuned
-with, and a benchmark can sweep them.
+gain, the render budgets, the critic's share, and through ``snap`` and ``candidates`` the
+snapping costs and the joint candidates' grid and limits) is a field of :class:`RefineSettings`,
+passed through ``refine()`` and the ``Predictor``; the defaults are what the shipped weights were
+tuned with, and a benchmark can sweep them. ``RefineSettings.to_dict()`` is what the prediction
+JSON and the ``ca2t evaluate`` JSON record as ``refine_settings``.
 
 Where the photo does not decide, the network's answer stands: each hypothesis keeps the
 network's magnitude unless another raises the render score by ``RefineSettings.magnitude_gain`` (a
@@ -23,6 +25,7 @@ on one core).
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field, replace
 
@@ -30,7 +33,7 @@ import numpy as np
 
 from ..geometry.camera import CameraPose
 from ..geometry.motion import REVOLUTE, MotionParams
-from .joint_candidates import BodyGrid, joint_candidates
+from .joint_candidates import DEFAULT_CANDIDATES, BodyGrid, CandidateSettings, joint_candidates
 from .render_compare import (
     PART_WEIGHT,
     SCENE_POINTS,
@@ -43,7 +46,7 @@ from .render_compare import (
     refine_views,
     score_views,
 )
-from .snap import SNAP_TOLERANCE_DEG, ranked_candidates, snap_motion, snapped_motion
+from .snap import DEFAULT_SNAP, SnapSettings, ranked_candidates, snap_motion, snapped_motion
 
 __all__ = ["MODES", "ByMasks", "Hypothesis", "RefineSettings", "critic_rank", "hypothesis_label",
            "hypothesis_score_text", "refine"]
@@ -131,12 +134,51 @@ class RefineSettings:
     # says more than the critic.
     critic_render_weight: ByMasks = ByMasks(silhouette=7.0, model=7.0, given=60.0)
     critic_prior_weight: ByMasks = ByMasks(silhouette=0.5, model=0.5, given=0.1)
+    # The origin term of a snap cost for the single parts tried besides the network's set (the
+    # network did not locate them), next to 1.0 for the network's own set.
+    alternative_origin_weight: float = 0.3
+    # Lines closer than this (normalized units) count as one in ``joints_per_part`` (a thick
+    # part's front and back edges).
+    line_merge: float = 0.05
+    # Snapping's costs and tolerance, and the joint candidates' grid and limits.
+    snap: SnapSettings = DEFAULT_SNAP
+    candidates: CandidateSettings = DEFAULT_CANDIDATES
 
     def __post_init__(self):
         for name in ("alternative_parts", "joints_per_part", "finalists", "hypotheses_kept",
                      "hypotheses_per_part_set", "points", "scene_points", "critic_hypotheses"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"RefineSettings.{name} must be at least 1, not {getattr(self, name)!r}")
+
+    def to_dict(self) -> dict:
+        """Every value as plain JSON types (nested settings and ``ByMasks`` as objects)."""
+        def plain(v):
+            if isinstance(v, dict):
+                return {k: plain(x) for k, x in v.items()}
+            return [plain(x) for x in v] if isinstance(v, (list, tuple)) else v
+        return plain(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> RefineSettings:
+        """The settings :meth:`to_dict` wrote (a key left out keeps its default; an unknown key
+        raises ``ValueError``)."""
+        nested = {"snap": SnapSettings, "candidates": CandidateSettings}
+        kw = {}
+        for f in dataclasses.fields(cls):
+            if f.name not in d:
+                continue
+            v = d[f.name]
+            if f.name in nested:
+                v = nested[f.name](**{k: tuple(x) if isinstance(x, list) else x for k, x in v.items()})
+            elif isinstance(f.default, ByMasks):
+                v = ByMasks(**v)
+            elif isinstance(v, list):
+                v = tuple(v)
+            kw[f.name] = v
+        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown refine settings: {', '.join(sorted(unknown))}")
+        return cls(**kw)
 
     def critic_magnitudes(self, motion_type: str) -> np.ndarray:
         """The critic's extra magnitudes for a joint of ``motion_type`` (radians or normalized units)."""
@@ -190,7 +232,7 @@ def _part_sets(labels, part_probabilities, moving, settings: RefineSettings = DE
     return sets
 
 
-def _nearest_lines(ranked, n_lines: int, merge: float = 0.05) -> list:
+def _nearest_lines(ranked, n_lines: int, merge: float = DEFAULT_SETTINGS.line_merge) -> list:
     """The ranked (cost, candidate) pairs of the ``n_lines`` cheapest distinct lines (lines
     closer than ``merge``, a thick part's front and back edges, count as one), both directions
     of each: the photo, not the network's sign, decides which way the part turns."""
@@ -241,23 +283,25 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
         if not on.any() or on.all():
             continue
         part_pts, body_pts = points[on], points[~on]
-        grid = BodyGrid(body_pts, part_pts)
-        cands = joint_candidates(part_pts, body_pts, {motion.type: motion.magnitude}, grid=grid)
+        grid = BodyGrid(body_pts, part_pts, settings.candidates.grid_cells, settings.candidates.grid_pad)
+        cands = joint_candidates(part_pts, body_pts, {motion.type: motion.magnitude}, grid=grid,
+                                 settings=settings.candidates)
         if mode == "snap":
-            snap = snap_motion(motion, type_probability, cands)
+            snap = snap_motion(motion, type_probability, cands, settings=settings.snap)
             if snap.snapped:
                 hyps.append(Hypothesis(parts.copy(), snap.motion, pose, -snap.cost, prior=snap.cost,
                                        source=f"snap:{snap.candidate.kind}"))
             continue
         ranked = ranked_candidates(cands, motion, type_probability, settings.search_tolerance_deg, signed=False,
-                                   origin_weight=1.0 if k == 0 else 0.3)
-        for cost, c in _nearest_lines(ranked, settings.joints_per_part):
+                                   origin_weight=1.0 if k == 0 else settings.alternative_origin_weight,
+                                   settings=settings.snap)
+        for cost, c in _nearest_lines(ranked, settings.joints_per_part, settings.line_merge):
             hyps.append(Hypothesis(parts.copy(), snapped_motion(c, motion), pose, 0.0,
                                    prior=cost + part_prior, source=f"snap:{c.kind}"))
         # The network's own joint stays in the running where no candidate of its type is near
         # it (a line of the other type may be: a slide along a door's edge direction).
         if k == 0 and true_parts is None and not any(c.motion.type == motion.type for _, c in
-                              ranked_candidates(cands, motion, type_probability, SNAP_TOLERANCE_DEG)):
+                              ranked_candidates(cands, motion, type_probability, settings=settings.snap)):
             hyps.append(Hypothesis(parts.copy(), motion.canonical(), pose, 0.0, prior=1.0, source="network"))
     if mode == "snap":
         return hyps + [raw] if hyps else [raw]

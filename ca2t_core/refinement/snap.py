@@ -8,6 +8,9 @@ and for hinge edges how little of the edge lies along the body. :func:`snap_moti
 cheapest candidate within ``tolerance`` degrees of the predicted axis and keeps the raw
 prediction where there is none, so odd parts keep the network's answer. The snapped joint keeps
 the predicted magnitude (and, should the type change, the candidate's tested one).
+
+The costs' scales and the tolerance are the fields of :class:`SnapSettings` (defaults: the
+constants below), which ``RefineSettings.snap`` carries.
 """
 from __future__ import annotations
 
@@ -19,8 +22,8 @@ import numpy as np
 from ..geometry.motion import REVOLUTE, MotionParams
 from .joint_candidates import JointCandidate
 
-__all__ = ["ANGLE_SCALE_DEG", "CENTRE_COST", "CONTACT_WEIGHT", "FLIP_COST", "ORIGIN_SCALE",
-           "SNAP_TOLERANCE_DEG", "SnapResult", "axis_angle_deg", "candidate_cost", "line_distance",
+__all__ = ["ANGLE_SCALE_DEG", "CENTRE_COST", "CONTACT_WEIGHT", "DEFAULT_SNAP", "FLIP_COST", "ORIGIN_SCALE",
+           "SNAP_TOLERANCE_DEG", "SnapResult", "SnapSettings", "axis_angle_deg", "candidate_cost", "line_distance",
            "ranked_candidates", "snap_motion", "snapped_motion"]
 
 SNAP_TOLERANCE_DEG = 35.0     # a 30-degree tilt still snaps; the frame diagonal (54.7) does not
@@ -29,6 +32,25 @@ ORIGIN_SCALE = 0.25          # cost 1 per this distance (normalized units) from 
 CONTACT_WEIGHT = 0.3         # cost of a hinge edge that touches the body nowhere
 FLIP_COST = 1.5             # the opposite direction of a line the network found (a sign error)
 CENTRE_COST = 0.3            # a line through the part's centre (knob, dial): a little less likely than an edge
+
+
+@dataclass(frozen=True)
+class SnapSettings:
+    """The tuning values of snapping (:func:`candidate_cost`, :func:`ranked_candidates`):
+    ``tolerance_deg`` (snap within this angle of the predicted axis), cost 1 per
+    ``angle_scale_deg`` degrees and per ``origin_scale`` (normalized units) from the predicted
+    origin, ``contact_weight`` (a hinge edge touching the body nowhere), ``flip_cost`` (the
+    opposite direction of a line), ``centre_cost`` (a line through the part's centre)."""
+
+    tolerance_deg: float = SNAP_TOLERANCE_DEG
+    angle_scale_deg: float = ANGLE_SCALE_DEG
+    origin_scale: float = ORIGIN_SCALE
+    contact_weight: float = CONTACT_WEIGHT
+    flip_cost: float = FLIP_COST
+    centre_cost: float = CENTRE_COST
+
+
+DEFAULT_SNAP = SnapSettings()
 
 
 @dataclass(frozen=True)
@@ -60,34 +82,37 @@ def line_distance(point, origin, axis) -> float:
 
 
 def candidate_cost(candidate: JointCandidate, predicted: MotionParams, type_probability: float,
-                   origin_weight: float = 1.0, flip_cost: float = None) -> float:
+                   origin_weight: float = 1.0, flip_cost: float = None,
+                   settings: SnapSettings = DEFAULT_SNAP) -> float:
     """Disagreement of ``candidate`` with the network's ``predicted`` motion (canonical sign),
     whose type has probability ``type_probability``; lower is better. ``origin_weight`` scales
     the origin term (an alternative part was not what the network located). ``flip_cost``: None
     scores the signed angle between the axes; a number scores the angle between the lines plus
-    that cost when the direction is the opposite one."""
+    that cost when the direction is the opposite one. ``settings``: the scales (:class:`SnapSettings`)."""
     m = candidate.motion
     angle = axis_angle_deg(m.axis, predicted.axis)
     if flip_cost is None:
-        cost = angle / ANGLE_SCALE_DEG
+        cost = angle / settings.angle_scale_deg
     else:
-        cost = min(angle, 180.0 - angle) / ANGLE_SCALE_DEG + (flip_cost if angle > 90.0 else 0.0)
+        cost = min(angle, 180.0 - angle) / settings.angle_scale_deg + (flip_cost if angle > 90.0 else 0.0)
     p_type = type_probability if m.type == predicted.type else 1.0 - type_probability
     cost += -math.log(max(p_type, 1e-4))
     if m.type == REVOLUTE:
         if predicted.type == REVOLUTE:
-            cost += origin_weight * line_distance(predicted.origin, m.origin, m.axis) / ORIGIN_SCALE
-        cost += CONTACT_WEIGHT * (1.0 - candidate.contact) if candidate.kind in ("edge", "slab") else CENTRE_COST
+            cost += origin_weight * line_distance(predicted.origin, m.origin, m.axis) / settings.origin_scale
+        cost += (settings.contact_weight * (1.0 - candidate.contact) if candidate.kind in ("edge", "slab")
+                 else settings.centre_cost)
     return cost
 
 
 def ranked_candidates(candidates, predicted: MotionParams, type_probability: float,
-                      tolerance: float = SNAP_TOLERANCE_DEG, signed: bool = True,
-                      origin_weight: float = 1.0) -> list:
-    """[(cost, candidate)] of the unblocked candidates within ``tolerance`` degrees of the
-    predicted axis, cheapest first. ``signed=False`` also admits the opposite direction of a
-    line (the network's sign wrong), measured as the angle between the lines, at
-    :data:`FLIP_COST`."""
+                      tolerance: float | None = None, signed: bool = True,
+                      origin_weight: float = 1.0, settings: SnapSettings = DEFAULT_SNAP) -> list:
+    """[(cost, candidate)] of the unblocked candidates within ``tolerance`` degrees (None:
+    ``settings.tolerance_deg``) of the predicted axis, cheapest first. ``signed=False`` also
+    admits the opposite direction of a line (the network's sign wrong), measured as the angle
+    between the lines, at ``settings.flip_cost``."""
+    tolerance = settings.tolerance_deg if tolerance is None else tolerance
     out = []
     for c in candidates:
         if c.blocked:
@@ -96,7 +121,7 @@ def ranked_candidates(candidates, predicted: MotionParams, type_probability: flo
         if (angle if signed else min(angle, 180.0 - angle)) > tolerance:
             continue
         out.append((candidate_cost(c, predicted, type_probability, origin_weight,
-                                   None if signed else FLIP_COST), c))
+                                   None if signed else settings.flip_cost, settings), c))
     out.sort(key=lambda t: t[0])
     return out
 
@@ -109,10 +134,10 @@ def snapped_motion(candidate: JointCandidate, predicted: MotionParams) -> Motion
 
 
 def snap_motion(predicted: MotionParams, type_probability: float, candidates,
-                tolerance: float = SNAP_TOLERANCE_DEG) -> SnapResult:
-    """The cheapest unblocked candidate within ``tolerance`` degrees (signed) of the predicted
-    axis, or the raw ``predicted`` motion when none is."""
-    ranked = ranked_candidates(candidates, predicted, type_probability, tolerance)
+                tolerance: float | None = None, settings: SnapSettings = DEFAULT_SNAP) -> SnapResult:
+    """The cheapest unblocked candidate within ``tolerance`` degrees (signed; None:
+    ``settings.tolerance_deg``) of the predicted axis, or the raw ``predicted`` motion when none is."""
+    ranked = ranked_candidates(candidates, predicted, type_probability, tolerance, settings=settings)
     if not ranked:
         return SnapResult(predicted.canonical(), None, math.inf, math.nan)
     cost, best = ranked[0]
