@@ -15,6 +15,8 @@ import time
 import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
+from ca2t_core.editing.articulation_plan import MOVABLE_THRESHOLD
+
 from . import installer
 
 ADDON = __package__
@@ -129,7 +131,7 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
         name="Points per Part", default=0, min=0, max=4096,
         description="Points sampled per candidate part (0: the value the weights were trained with)")
     threshold: FloatProperty(
-        name="Movable Threshold", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
+        name="Movable Threshold", default=MOVABLE_THRESHOLD, min=0.0, max=1.0, subtype="FACTOR",
         description="A part moves when more than this share of its points is predicted movable")
 
     def draw(self, context):
@@ -154,7 +156,7 @@ class _Defaults:
     device = "cpu"
     threads = default_threads()
     points_per_part = 0
-    threshold = 0.5
+    threshold = MOVABLE_THRESHOLD
 
 
 def get(context=None):

@@ -26,6 +26,8 @@ from bpy.props import (
     StringProperty,
 )
 
+from ca2t_core.editing.articulation_plan import MOVED_FRAME, REST_FRAME
+
 from . import apply, records
 
 
@@ -200,9 +202,9 @@ class CA2T_SceneSettings(bpy.types.PropertyGroup):
     image_path: StringProperty(name="Reference Image", subtype="FILE_PATH",
                                description="Photo of the object with its part moved",
                                update=_load_image)
-    frame_start: IntProperty(name="Rest Frame", default=1, update=_rekey_scene,
+    frame_start: IntProperty(name="Rest Frame", default=REST_FRAME, update=_rekey_scene,
                              description="Frame where the part is at rest")
-    frame_end: IntProperty(name="Moved Frame", default=48, update=_rekey_scene,
+    frame_end: IntProperty(name="Moved Frame", default=MOVED_FRAME, update=_rekey_scene,
                            description="Frame where the part reaches the predicted motion")
     loop: BoolProperty(name="Loop Back", default=False, update=_rekey_scene,
                        description="Go back to rest after the moved frame (as many frames again)")

@@ -23,6 +23,7 @@ import sys
 import time
 from pathlib import Path
 
+from ca2t_core.editing.articulation_plan import MOVABLE_THRESHOLD, MOVED_FRAME, REST_FRAME
 from ca2t_core.errors import InputError
 
 ADDON = "blender_addon"
@@ -52,10 +53,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
     p.add_argument("--points-per-part", type=int, default=0,
                    help="points sampled per candidate part (0: the checkpoint's value)")
-    p.add_argument("--threshold", type=float, default=0.5,
-                   help="a part moves when more than this share of its points is movable")
-    p.add_argument("--frames", type=int, nargs=2, default=(1, 48), metavar=("REST", "MOVED"),
-                   help="rest frame and moved frame of the animation (default 1 48)")
+    p.add_argument("--threshold", type=float, default=MOVABLE_THRESHOLD,
+                   help=f"a part moves when more than this share of its points is movable (default "
+                        f"{MOVABLE_THRESHOLD:g})")
+    p.add_argument("--frames", type=int, nargs=2, default=(REST_FRAME, MOVED_FRAME), metavar=("REST", "MOVED"),
+                   help=f"rest frame and moved frame of the animation (default {REST_FRAME} {MOVED_FRAME})")
     p.add_argument("--loop", action="store_true", help="go back to rest after the moved frame")
     p.add_argument("--amount", type=float, default=1.0,
                    help="share of the predicted magnitude at the moved frame (<1 interpolates, >1 extrapolates)")
@@ -191,7 +193,8 @@ def _earlier_urdf(folder: Path) -> bool:
     return any((folder / name).is_file() for name in ("model.urdf", "mobility.urdf"))
 
 
-def check_settings(points_per_part=0, threshold=0.5, frames=(1, 48), amount=1.0, up="auto") -> None:
+def check_settings(points_per_part=0, threshold=MOVABLE_THRESHOLD, frames=(REST_FRAME, MOVED_FRAME), amount=1.0,
+                   up="auto") -> None:
     """Refuse numbers that make no sense, with the reason (nothing is clamped)."""
     rest, moved = (int(f) for f in frames)
     if moved <= rest:
@@ -227,7 +230,8 @@ def check_mesh(mesh, up="auto") -> None:
 
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
-             points_per_part=0, threshold=0.5, frames=(1, 48), loop=False, amount=1.0, seed=0,
+             points_per_part=0, threshold=MOVABLE_THRESHOLD, frames=(REST_FRAME, MOVED_FRAME), loop=False,
+             amount=1.0, seed=0,
              predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 

@@ -24,15 +24,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import Config
 from ..geometry.articulated import ArticulatedObject, Joint, Link, Mesh
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, rotation_matrix
 from ..geometry.sampling import face_areas
 
-__all__ = ["KeyframeSettings", "articulated_joints", "articulated_result", "axis_arrow_matrix",
+__all__ = ["MOVABLE_THRESHOLD", "MOVED_FRAME", "REST_FRAME", "KeyframeSettings",
+           "articulated_joints", "articulated_result", "axis_arrow_matrix",
            "camera_matrix_world", "joint_limits", "keyframes", "motion_in_frame", "moving_triangles",
            "part_transform", "pivot_point", "polygon_parts", "polygon_selection", "predicted_limits",
            "select_moving_parts", "similarity_scale", "transform_matrix", "transform_points",
            "triangle_areas", "value_at_frame"]
+
+# The defaults of the add-on's panel and preferences and of ``ca2t transfer``: the part moves when
+# more than this share of its points is called movable (the paper's inference value, which the
+# model's ``Config`` holds and checkpoints carry), and the animation rests at REST_FRAME and
+# reaches the predicted motion at MOVED_FRAME.
+MOVABLE_THRESHOLD = Config.movable_threshold
+REST_FRAME, MOVED_FRAME = 1, 48
 
 # ---- which faces move ------------------------------------------------------------------------
 
@@ -137,8 +146,8 @@ class KeyframeSettings:
     ``2 * frame_end - frame_start``. ``extrapolate`` < 1 interpolates (the paper's
     interpolation), > 1 extrapolates."""
 
-    frame_start: int = 1
-    frame_end: int = 48
+    frame_start: int = REST_FRAME
+    frame_end: int = MOVED_FRAME
     loop: bool = False
     extrapolate: float = 1.0
 

@@ -111,7 +111,7 @@ def load_checkpoint(path):
 class Predictor:
     """CA2T-Net loaded once from ``checkpoint`` (default: the shipped weights
     ``ca2t_core/weights/ca2t_net.pt``). ``points_per_part`` (default config.part_points = 100)
-    and ``threshold`` (default config.movable_threshold = 0.5) as in the paper's inference.
+    and ``threshold`` (default config.movable_threshold, 0.5) as in the paper's inference.
     ``refine``: the refinement mode; ``refine_settings``: its tuning values (``RefineSettings``,
     default the shipped ones); ``critic``: see :attr:`critic`."""
 
