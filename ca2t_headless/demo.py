@@ -6,7 +6,7 @@ render of it with its door open, made by ``examples/make_example.py``), writes
 - ``out/demo.glb``: the cabinet with the door split off, pivoted and animated,
 - ``out/demo.json``: the prediction,
 - ``out/demo_preview.png``: the input photo beside a render of the articulated result from the
-  predicted camera,
+  predicted camera (``ca2t transfer --preview``),
 
 and prints the prediction next to what the example was rendered with (``examples/example.json``).
 bpy is imported inside :func:`run` only.
@@ -48,10 +48,9 @@ def run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = transfer(examples / meta["mesh"], examples / meta["photo"], out / "demo.glb",
-                       json_path=out / "demo.json", checkpoint=args.checkpoint)
-    preview = write_preview(summary, examples / meta["photo"], out / "demo_preview.png")
+                       json_path=out / "demo.json", checkpoint=args.checkpoint, preview=out / "demo_preview.png")
     print(compare(summary["prediction"], meta))
-    written = [out / "demo.glb", out / "demo.json", preview]
+    written = [out / "demo.glb", out / "demo.json", out / "demo_preview.png"]
     if args.viewport:
         import bpy
 
@@ -59,20 +58,6 @@ def run(args) -> int:
         written.append(previews.render_overview(bpy.context, bpy.data.objects[summary["body"]], args.viewport))
     print("wrote " + ", ".join(str(w) for w in written))
     return 0
-
-
-def write_preview(summary: dict, photo: Path, path: Path) -> Path:
-    """The input photo beside the result rendered from the predicted camera (the scene
-    ``transfer`` left in the current bpy session)."""
-    import bpy
-    from PIL import Image
-
-    from blender_addon import preview
-    body = bpy.data.objects[summary["body"]]
-    rgb = np.asarray(Image.open(photo).convert("RGB"))
-    render = preview.render_predicted_view(bpy.context, body, size=(rgb.shape[1], rgb.shape[0]))
-    Image.fromarray(preview.side_by_side(rgb, render, ("input photo", "transferred, predicted camera"))).save(path)
-    return path
 
 
 def compare(prediction: dict, meta: dict) -> str:

@@ -1,7 +1,7 @@
 """``ca2t transfer``: the add-on's whole path headlessly, in Blender's ``bpy`` module.
 
     ca2t transfer --mesh MESH --image IMAGE [--image IMAGE ...] --out OUT.glb [--json PRED.json]
-                  [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR]
+                  [--preview PREVIEW.png] [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR]
     ca2t transfer --batch LIST.csv --out DIR [--shard I/N]      (``batch.py``)
 
 Imports the rest-state mesh (OBJ, glTF/GLB, PLY, STL; ``--up`` says which axis of the file is up,
@@ -10,7 +10,8 @@ enables the add-on from this checkout (``blender_addon/``) and runs the same ope
 panel: Transfer Articulation, then Export glTF (and URDF). The JSON is the prediction in Blender
 world coordinates of the imported mesh (``motion``), in the normalized frame
 (``motion_normalized``), the camera ``pose`` and the candidate ``parts`` (``faces`` are polygon
-indices of the imported mesh, in file order for OBJ/PLY/STL).
+indices of the imported mesh, in file order for OBJ/PLY/STL). ``--preview`` writes what the
+demo shows: the (first) photo beside the result drawn from the predicted camera at the moved frame.
 
 bpy is imported inside :func:`run` / :func:`transfer` only (``ca2t --help`` stays fast).
 """
@@ -41,6 +42,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True,
                    help="animated glTF binary to write (.glb); with --batch, the results folder")
     p.add_argument("--json", help="write the prediction here (JSON)")
+    p.add_argument("--preview", help="write the photo beside the result drawn from the predicted camera "
+                                     "here (PNG), as the demo does")
     p.add_argument("--urdf", help="also write a URDF folder here")
     p.add_argument("--urdf-frame", choices=("blender", "partnet"), default="blender",
                    help="URDF frame: blender (model.urdf, +Z up, front -Y, the default) or partnet "
@@ -85,9 +88,10 @@ from .bpy_module_exit import finish  # noqa: E402,F401  (the cli calls it last)
 def run(args) -> int:
     t0 = time.perf_counter()
     if args.batch:
-        if args.mesh or args.image or args.json or args.urdf or args.mjcf:
+        if args.mesh or args.image or args.json or args.urdf or args.mjcf or args.preview:
             raise InputError("--batch takes the meshes and images from the list and writes every "
-                             "result under --out; leave out --mesh, --image, --json, --urdf, --mjcf")
+                             "result under --out; leave out --mesh, --image, --json, --preview, --urdf, "
+                             "--mjcf")
         from .batch import run_batch
         return run_batch(args, transfer, lambda: load_predictor(args))
     if args.shard:
@@ -99,7 +103,7 @@ def run(args) -> int:
                        checkpoint=args.checkpoint, device=args.device,
                        points_per_part=args.points_per_part, threshold=args.threshold,
                        frames=tuple(args.frames), loop=args.loop, amount=args.amount, seed=args.seed,
-                       up=args.up, refine=not args.no_refine)
+                       up=args.up, refine=not args.no_refine, preview=args.preview)
     m = summary["motion"]
     unit = "rad" if m["type"] == "revolute" else "units"
     print(f"{summary['part']}: {m['type']} part of {summary['part_faces']} faces, magnitude "
@@ -232,7 +236,7 @@ def check_mesh(mesh, up="auto") -> None:
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
              points_per_part=0, threshold=MOVABLE_THRESHOLD, frames=(REST_FRAME, MOVED_FRAME), loop=False,
              amount=1.0, seed=0,
-             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True) -> dict:
+             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True, preview=None) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
     Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
@@ -248,7 +252,8 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     prediction with ``joints``: every joint's (``name``, ``part``, ``image``, ``motion`` and the
     rest of its prediction; a later joint's ``faces`` index the body's faces left after the
     earlier parts were split off). ``mjcf``: an MJCF folder; ``urdf_frame``: ``blender`` or
-    ``partnet``.
+    ``partnet``. ``preview``: a PNG of the first photo beside the result drawn from its predicted
+    camera (:func:`write_preview`).
     """
     images = [image] if isinstance(image, (str, os.PathLike)) else list(image)
     if not images:
@@ -262,12 +267,15 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         raise InputError(f"checkpoint {checkpoint} does not exist; pass a file written by `ca2t train`")
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
+    if preview and not str(preview).lower().endswith(".png"):
+        raise InputError(f"--preview {preview}: the preview is written as PNG; name it *.png")
     from .outputs import OutputPlan
     plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
                        **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}})
     with plan:  # any error from here on removes every temporary and folder made
         out_tmp = plan.file("--out", out)
         json_tmp = plan.file("--json", json_path) if json_path else None
+        preview_tmp = plan.file("--preview", preview) if preview else None
         urdf_tmp = plan.folder("--urdf", urdf, earlier=_earlier_urdf) if urdf else None
         mjcf_tmp = plan.folder("--mjcf", mjcf, earlier=lambda f: (f / "model.xml").is_file()) if mjcf else None
         bpy = _import_bpy()
@@ -309,7 +317,25 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         if mjcf_tmp:
             from blender_addon import export
             export.export_mjcf(bpy.context, body, str(mjcf_tmp), overwrite=True)
+        if preview_tmp:  # last: it adds the predicted camera to the scene and goes to the moved frame
+            write_preview(body, images[0], preview_tmp)
         written = plan.commit()
     first = records[0].part
     return {"body": body.name, "part": first.name, "part_faces": len(first.data.polygons),
             "motion": prediction["motion"], "prediction": prediction, "written": written}
+
+
+def write_preview(body, photo, path) -> Path:
+    """The input ``photo`` beside the result on ``body`` rendered from its predicted camera (the
+    scene ``transfer`` left in the current bpy session), written to ``path`` as PNG: (H + 38,
+    2 W + 24) for an (H, W) photo (captions and margins)."""
+    import bpy
+    import numpy as np
+    from PIL import Image
+
+    from blender_addon import preview
+    rgb = np.asarray(Image.open(photo).convert("RGB"))
+    render = preview.render_predicted_view(bpy.context, body, size=(rgb.shape[1], rgb.shape[0]))
+    Image.fromarray(preview.side_by_side(rgb, render, ("input photo", "transferred, predicted camera"))).save(
+        path, format="PNG")
+    return Path(path)

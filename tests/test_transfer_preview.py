@@ -1,0 +1,66 @@
+"""``ca2t transfer --preview PNG`` writes what the demo shows: the photo beside the result drawn
+from the predicted camera, so a command-line user sees the answer too; it never overwrites an
+input and is refused up front when it cannot be a PNG."""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ca2t_core.errors import InputError
+
+import addon_support as S
+
+pytestmark = pytest.mark.slow  # renders in Blender
+
+
+@pytest.fixture(scope="module")
+def inputs(tmp_path_factory):
+    from ca2t_core.formats.objfile import write_obj
+    from ca2t_core.geometry.articulated import Mesh
+    from ca2t_core.geometry.frame import canonical_to_partnet
+    d = tmp_path_factory.mktemp("preview")
+    mesh = S.cabinet().mesh()
+    write_obj(d / "cabinet.obj", Mesh(canonical_to_partnet(mesh.vertices), mesh.faces, mesh.material_ids,
+                                      mesh.materials))
+    return {"obj": d / "cabinet.obj", "photo": S.write_photo(d / "photo.png", size=64, seed=3),
+            "checkpoint": S.tiny_checkpoint(d / "tiny.pt", seed=1)}
+
+
+def test_the_preview_is_the_photo_beside_the_result_from_the_predicted_camera(inputs, tmp_path):
+    pytest.importorskip("bpy")
+    from PIL import Image
+    preview = tmp_path / "shown" / "preview.png"
+    proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(inputs["obj"]),
+                           "--image", str(inputs["photo"]), "--out", str(tmp_path / "out.glb"),
+                           "--preview", str(preview), "--checkpoint", str(inputs["checkpoint"])],
+                          cwd=S.ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert str(preview) in proc.stdout                      # named among what was written
+    with Image.open(preview) as im:
+        assert im.format == "PNG"
+        assert im.size == (2 * 64 + 24, 64 + 38)            # two 64 px views, margins and captions
+        shown = np.asarray(im.convert("RGB"))
+    photo = np.asarray(Image.open(inputs["photo"]).convert("RGB"))
+    np.testing.assert_array_equal(shown[8:8 + 64, 8:8 + 64], photo)   # the photo on the left, as it is
+    right = shown[8:8 + 64, 64 + 16:2 * 64 + 16].astype(int)
+    assert right.std() > 5                                   # the render on the right is not blank
+
+
+def test_a_preview_on_the_photo_is_refused_and_the_photo_kept(inputs):
+    from ca2t_headless.transfer import transfer
+    target = inputs["photo"]
+    before = target.read_bytes()
+    with pytest.raises(InputError, match="--preview .* is the --image input"):
+        transfer(inputs["obj"], inputs["photo"], target.with_name("never.glb"), preview=target,
+                 checkpoint=inputs["checkpoint"])
+    assert target.read_bytes() == before
+    assert not target.with_name("never.glb").exists()
+
+
+def test_a_preview_that_is_not_a_png_is_refused_before_any_work(inputs, tmp_path):
+    from ca2t_headless.transfer import transfer
+    with pytest.raises(InputError, match=r"--preview .*\.jpg: the preview is written as PNG"):
+        transfer(inputs["obj"], inputs["photo"], tmp_path / "o.glb", preview=tmp_path / "p.jpg",
+                 checkpoint=inputs["checkpoint"])
+    assert list(tmp_path.iterdir()) == []
