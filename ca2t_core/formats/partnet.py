@@ -1,6 +1,6 @@
 """Object folders in the SAPIEN PartNet-Mobility layout: :func:`load_object` and :func:`write_object`.
 
-Loading (``mobility.urdf`` is the source of truth; ``CONVENTIONS.md``, Object folders):
+Loading (``mobility.urdf`` is the source of truth; ``docs/conventions.md``, Object folders):
 
 * **Frame.** Forward kinematics at joint value 0 from the URDF root link (joint ``<origin xyz
   rpy>``, then visual ``<origin>``), followed by +90 degrees about Z, brings every mesh into the

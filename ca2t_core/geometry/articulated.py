@@ -1,6 +1,6 @@
 """Articulated objects in memory: links with meshes and materials, joints between them.
 
-Everything here is in the canonical object frame (``CONVENTIONS.md``: +Z up, front faces -Y) and in
+Everything here is in the canonical object frame (``docs/conventions.md``: +Z up, front faces -Y) and in
 the object's raw units (before normalization to the unit box). The PartNet-Mobility loader and
 writer (``ca2t_core.formats.partnet``) and the procedural generator (``ca2t_core.data.procedural``) produce and
 consume these types; the renderer and the dataset code read them.

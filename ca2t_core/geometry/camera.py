@@ -1,6 +1,6 @@
 """The camera pose the pose branch predicts, and the matrices that go with it.
 
-Conventions (``CONVENTIONS.md``, Camera pose): the camera sits at
+Conventions (``docs/conventions.md``, Camera pose): the camera sits at
 ``distance * (sin(az) cos(el), -cos(az) cos(el), sin(el))`` from the object centre (the origin of
 the normalized frame), looks at the centre with world +Z as up, then rolls by the in-plane angle
 about its optical axis. ``az = el = inplane = 0`` is Blender's Front view (camera on -Y looking

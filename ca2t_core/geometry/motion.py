@@ -1,6 +1,6 @@
 """Motion parameters of one moving part and their application to points.
 
-Conventions (``CONVENTIONS.md``, Motion parameters): a rest-state point x moves to
+Conventions (``docs/conventions.md``, Motion parameters): a rest-state point x moves to
 ``R(axis, magnitude) (x - origin) + origin`` (revolute, magnitude in radians, right-hand rule) or
 ``x + magnitude * axis`` (prismatic, magnitude in the units of the points). ``magnitude = 0`` is the
 rest state; ``(axis, magnitude)`` and ``(-axis, -magnitude)`` are the same motion.

@@ -1,4 +1,4 @@
-"""The paper's evaluation metrics (Sec. 4.3, ``CONVENTIONS.md`` Metrics), one small function each.
+"""The paper's evaluation metrics (Sec. 4.3, ``docs/conventions.md``, Metrics), one small function each.
 
 Per sample: the camera rotation error, the predicted and true motion, the segmentation of the
 sampled points, and the articulated point sets. :func:`aggregate` turns a list of
@@ -229,7 +229,7 @@ def aggregate(results) -> dict:
     return out
 
 
-# ---- success: what a user needs with no hand fix (CONVENTIONS.md, Metrics) -----------------
+# ---- success: what a user needs with no hand fix (docs/conventions.md, Metrics) -----------------
 SUCCESS_AXIS_DEG = math.degrees(0.25)   # 14.3 degrees, direction included
 SUCCESS_ORIGIN = 0.05                   # normalized units, true origin to the predicted hinge line
 RECALL_AXIS_DEG = 10.0                  # candidate recall: a candidate this close is the true joint
