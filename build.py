@@ -5,6 +5,8 @@
     python3 build.py demo             set up when needed, then run the main job on examples/
     python3 build.py test [ARGS]      set up when needed, lint (ruff), then run the test suite (ARGS go
                                       to pytest)
+    python3 build.py test --fast [ARGS]   the same with only the tests that need no Blender scene,
+                                      rendering or training (pytest -m "not slow")
     python3 build.py lint             ruff over the project, as the test command runs it
     python3 build.py test-bpy42 [ARGS]  the add-on tests again on Blender 4.2 LTS (bpy==4.2.23,
                                       in .venv-bpy42, which shares .venv's other packages)
@@ -86,7 +88,14 @@ def lint() -> int:
     return subprocess.run([str(VENV / "bin" / "ruff"), "check", str(ROOT)], cwd=ROOT).returncode
 
 
+# The quick lane: the tests marked neither slow (Blender scenes, renders, training; tests/conftest.py
+# says which) nor blender_binary.
+FAST_MARKERS = "not slow and not blender_binary"
+
+
 def test(pytest_args: list[str]) -> int:
+    if "--fast" in pytest_args:
+        pytest_args = ["-m", FAST_MARKERS, *(a for a in pytest_args if a != "--fast")]
     setup()
     if lint():
         print("ruff found the problems above; fix them (`ruff check --fix` sorts imports)", flush=True)
@@ -211,7 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("setup", help="create .venv and install everything")
     p.add_argument("--force", action="store_true", help="reinstall even when up to date")
     sub.add_parser("demo", help="set up when needed and run the demo on examples/")
-    sub.add_parser("test", help="set up when needed, lint and run the test suite", add_help=False)
+    sub.add_parser("test", help="set up when needed, lint and run the test suite (--fast: the quick lane)",
+                   add_help=False)
     sub.add_parser("lint", help="ruff over the project (part of test)")
     sub.add_parser("test-bpy42", help="the add-on tests on Blender 4.2 LTS (bpy 4.2)", add_help=False)
     p = sub.add_parser("addon", help="build the Blender extension zip into dist/")
