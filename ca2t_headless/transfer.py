@@ -235,8 +235,8 @@ def check_mesh(mesh, up="auto") -> None:
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
              points_per_part=0, threshold=MOVABLE_THRESHOLD, frames=(REST_FRAME, MOVED_FRAME), loop=False,
-             amount=1.0, seed=0,
-             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True, preview=None) -> dict:
+             amount=1.0, seed=0, predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True,
+             preview=None) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
     Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
