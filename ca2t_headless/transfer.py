@@ -1,7 +1,8 @@
 """``ca2t transfer``: the add-on's whole path headlessly, in Blender's ``bpy`` module.
 
     ca2t transfer --mesh MESH --image IMAGE [--image IMAGE ...] --out OUT.glb [--json PRED.json]
-                  [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR] [--box X0 Y0 X1 Y1 ...]
+                  [--preview PREVIEW.png] [--urdf DIR [--urdf-frame blender|partnet]] [--mjcf DIR]
+                  [--box X0 Y0 X1 Y1 ...]
     ca2t transfer --batch LIST.csv --out DIR [--shard I/N]      (``batch.py``)
 
 Imports the rest-state mesh (OBJ, glTF/GLB, PLY, STL; ``--up`` says which axis of the file is up,
@@ -10,7 +11,8 @@ enables the add-on from this checkout (``blender_addon/``) and runs the same ope
 panel: Transfer Articulation, then Export glTF (and URDF). The JSON is the prediction in Blender
 world coordinates of the imported mesh (``motion``), in the normalized frame
 (``motion_normalized``), the camera ``pose`` and the candidate ``parts`` (``faces`` are polygon
-indices of the imported mesh, in file order for OBJ/PLY/STL).
+indices of the imported mesh, in file order for OBJ/PLY/STL). ``--preview`` writes what the
+demo shows: the (first) photo beside the result drawn from the predicted camera at the moved frame.
 
 ``--box X0 Y0 X1 Y1`` (once per ``--image``, in order): where the object is in a busy photo, in
 its pixels (upright, X1 / Y1 one past the last column / row). Outside it (and a small margin) the
@@ -24,7 +26,6 @@ bpy is imported inside :func:`run` / :func:`transfer` only (``ca2t --help`` stay
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -33,6 +34,7 @@ import time
 from contextlib import nullcontext
 from pathlib import Path
 
+from ca2t_core.editing.articulation_plan import MOVABLE_THRESHOLD, MOVED_FRAME, REST_FRAME
 from ca2t_core.errors import InputError
 
 ADDON = "blender_addon"
@@ -54,6 +56,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="where the object is in a busy photo, in its pixels (top-left X0 Y0, bottom-right "
                         "X1 Y1): the rest of the photo turns grey before the network reads it; once per "
                         "--image, in the same order")
+    p.add_argument("--preview", help="write the photo beside the result drawn from the predicted camera "
+                                     "here (PNG), as the demo does")
     p.add_argument("--urdf", help="also write a URDF folder here")
     p.add_argument("--urdf-frame", choices=("blender", "partnet"), default="blender",
                    help="URDF frame: blender (model.urdf, +Z up, front -Y, the default) or partnet "
@@ -66,10 +70,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda)")
     p.add_argument("--points-per-part", type=int, default=0,
                    help="points sampled per candidate part (0: the checkpoint's value)")
-    p.add_argument("--threshold", type=float, default=0.5,
-                   help="a part moves when more than this share of its points is movable")
-    p.add_argument("--frames", type=int, nargs=2, default=(1, 48), metavar=("REST", "MOVED"),
-                   help="rest frame and moved frame of the animation (default 1 48)")
+    p.add_argument("--threshold", type=float, default=MOVABLE_THRESHOLD,
+                   help=f"a part moves when more than this share of its points is movable (default "
+                        f"{MOVABLE_THRESHOLD:g})")
+    p.add_argument("--frames", type=int, nargs=2, default=(REST_FRAME, MOVED_FRAME), metavar=("REST", "MOVED"),
+                   help=f"rest frame and moved frame of the animation (default {REST_FRAME} {MOVED_FRAME})")
     p.add_argument("--loop", action="store_true", help="go back to rest after the moved frame")
     p.add_argument("--amount", type=float, default=1.0,
                    help="share of the predicted magnitude at the moved frame (<1 interpolates, >1 extrapolates)")
@@ -97,9 +102,10 @@ from .bpy_module_exit import finish  # noqa: E402,F401  (the cli calls it last)
 def run(args) -> int:
     t0 = time.perf_counter()
     if args.batch:
-        if args.mesh or args.image or args.json or args.urdf or args.mjcf or args.box:
+        if args.mesh or args.image or args.json or args.urdf or args.mjcf or args.preview or args.box:
             raise InputError("--batch takes the meshes and images from the list and writes every "
-                             "result under --out; leave out --mesh, --image, --json, --urdf, --mjcf, --box")
+                             "result under --out; leave out --mesh, --image, --json, --preview, --urdf, "
+                             "--mjcf, --box")
         from .batch import run_batch
         return run_batch(args, transfer, lambda: load_predictor(args))
     if args.shard:
@@ -111,7 +117,7 @@ def run(args) -> int:
                        checkpoint=args.checkpoint, device=args.device,
                        points_per_part=args.points_per_part, threshold=args.threshold,
                        frames=tuple(args.frames), loop=args.loop, amount=args.amount, seed=args.seed,
-                       up=args.up, refine=not args.no_refine, boxes=args.box)
+                       up=args.up, refine=not args.no_refine, boxes=args.box, preview=args.preview)
     m = summary["motion"]
     unit = "rad" if m["type"] == "revolute" else "units"
     print(f"{summary['part']}: {m['type']} part of {summary['part_faces']} faces, magnitude "
@@ -205,7 +211,8 @@ def _earlier_urdf(folder: Path) -> bool:
     return any((folder / name).is_file() for name in ("model.urdf", "mobility.urdf"))
 
 
-def check_settings(points_per_part=0, threshold=0.5, frames=(1, 48), amount=1.0, up="auto") -> None:
+def check_settings(points_per_part=0, threshold=MOVABLE_THRESHOLD, frames=(REST_FRAME, MOVED_FRAME), amount=1.0,
+                   up="auto") -> None:
     """Refuse numbers that make no sense, with the reason (nothing is clamped)."""
     rest, moved = (int(f) for f in frames)
     if moved <= rest:
@@ -278,8 +285,9 @@ def check_mesh(mesh, up="auto") -> None:
 
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
-             points_per_part=0, threshold=0.5, frames=(1, 48), loop=False, amount=1.0, seed=0,
-             predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True, boxes=None) -> dict:
+             points_per_part=0, threshold=MOVABLE_THRESHOLD, frames=(REST_FRAME, MOVED_FRAME), loop=False,
+             amount=1.0, seed=0, predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True,
+             boxes=None, preview=None) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
     Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
@@ -296,7 +304,8 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     rest of its prediction; a later joint's ``faces`` index the body's faces left after the
     earlier parts were split off). ``mjcf``: an MJCF folder; ``urdf_frame``: ``blender`` or
     ``partnet``. ``boxes``: None, or one object box ``[x0, y0, x1, y1]`` (photo pixels) or None
-    per image: the photo is grey outside it (``--box``).
+    per image: the photo is grey outside it (``--box``). ``preview``: a PNG of the first photo beside
+    the result drawn from its predicted camera (:func:`write_preview`).
     """
     images = [image] if isinstance(image, (str, os.PathLike)) else list(image)
     if not images:
@@ -311,6 +320,8 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     boxes = check_boxes(images, boxes)
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
+    if preview and not str(preview).lower().endswith(".png"):
+        raise InputError(f"--preview {preview}: the preview is written as PNG; name it *.png")
     from .outputs import OutputPlan
     plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
                        **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}})
@@ -318,6 +329,7 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     with plan, scratch as scratch_dir:  # any error from here on removes every temporary and folder made
         out_tmp = plan.file("--out", out)
         json_tmp = plan.file("--json", json_path) if json_path else None
+        preview_tmp = plan.file("--preview", preview) if preview else None
         urdf_tmp = plan.folder("--urdf", urdf, earlier=_earlier_urdf) if urdf else None
         mjcf_tmp = plan.folder("--mjcf", mjcf, earlier=lambda f: (f / "model.xml").is_file()) if mjcf else None
         bpy = _import_bpy()
@@ -347,8 +359,8 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         from blender_addon import joints
         records = joints.joint_records(body)
         _call(bpy.ops.export_scene.ca2t_gltf, filepath=str(out_tmp))
-        from blender_addon.apply import unpack_prediction
-        prediction = unpack_prediction(records[0].prediction_json)
+        from ca2t_core.formats import prediction_json
+        prediction = prediction_json.unpack(records[0].prediction_json)
         if boxes[0] is not None:
             prediction["box"] = list(boxes[0])
         if len(records) > 1:
@@ -356,16 +368,34 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
             prediction["joints"] = [{"name": j.name, "part": j.part.name,
                                      "image": given.get(j.image_path, j.image_path),
                                      **({"box": list(b)} if b is not None else {}),
-                                     **unpack_prediction(j.prediction_json)} for j, b in zip(records, boxes)]
+                                     **prediction_json.unpack(j.prediction_json)} for j, b in zip(records, boxes)]
         if json_tmp:
-            json_tmp.write_text(json.dumps(prediction, indent=1))
+            json_tmp.write_text(prediction_json.dumps(prediction))
         if urdf_tmp:
             from blender_addon import export
             export.export_urdf(bpy.context, body, str(urdf_tmp), overwrite=True, frame=urdf_frame)
         if mjcf_tmp:
             from blender_addon import export
             export.export_mjcf(bpy.context, body, str(mjcf_tmp), overwrite=True)
+        if preview_tmp:  # last: it adds the predicted camera to the scene and goes to the moved frame
+            write_preview(body, images[0], preview_tmp)
         written = plan.commit()
     first = records[0].part
     return {"body": body.name, "part": first.name, "part_faces": len(first.data.polygons),
             "motion": prediction["motion"], "prediction": prediction, "written": written}
+
+
+def write_preview(body, photo, path) -> Path:
+    """The input ``photo`` beside the result on ``body`` rendered from its predicted camera (the
+    scene ``transfer`` left in the current bpy session), written to ``path`` as PNG: (H + 38,
+    2 W + 24) for an (H, W) photo (captions and margins)."""
+    import bpy
+    import numpy as np
+    from PIL import Image
+
+    from blender_addon import preview
+    rgb = np.asarray(Image.open(photo).convert("RGB"))
+    render = preview.render_predicted_view(bpy.context, body, size=(rgb.shape[1], rgb.shape[0]))
+    Image.fromarray(preview.side_by_side(rgb, render, ("input photo", "transferred, predicted camera"))).save(
+        path, format="PNG")
+    return Path(path)
