@@ -209,6 +209,29 @@ def at_rest(objects):
             _show_modifiers(body, modifiers)
 
 
+def rest_state(objects) -> tuple:
+    """A fingerprint of what :func:`read_source` reads of ``objects`` at rest: each one's mesh
+    (the original of a result body), its vertex positions and face count, its modifiers and the
+    result it holds. A background transfer compares it when its prediction arrives, so that a
+    mesh edited meanwhile (Edit Mode, another transfer, a revert) never gets a result made for
+    the mesh it was."""
+    import hashlib
+    state = []
+    for obj in objects:
+        r = obj.ca2t
+        mesh = r.original_mesh if r.role == "BODY" and r.original_mesh is not None else obj.data
+        digest = hashlib.blake2b(digest_size=16)
+        if mesh is not None:
+            co = _get(mesh.attributes["position"].data, "vector", len(mesh.vertices), 3, np.float32)
+            digest.update(co.tobytes())
+            digest.update(_get(mesh.polygons, "loop_start", len(mesh.polygons), 1, np.int32).tobytes())
+        part = r.part.as_pointer() if r.part is not None else 0
+        state.append((obj.as_pointer(), mesh.as_pointer() if mesh is not None else 0,
+                      len(mesh.polygons) if mesh is not None else 0, digest.hexdigest(),
+                      tuple((m.name, m.type) for m in obj.modifiers), r.role, part, r.hidden_modifiers))
+    return tuple(state)
+
+
 def hide_merged(body, others) -> None:
     """Hide the other selected objects whose faces the result now holds (the body's and the
     part's meshes show them); Revert shows them again as they were."""
@@ -678,6 +701,13 @@ def result_body(obj) -> bpy.types.Object | None:
     if obj.ca2t.role in ("PART", "ARROW") and obj.ca2t.body is not None:
         return obj.ca2t.body
     return None
+
+
+def result_objects(body) -> list:
+    """``body`` and the parts and axis arrows of all its joints that still exist, each once."""
+    r = body.ca2t
+    objects = [body, r.part, r.arrow] + [o for j in r.joints for o in (j.part, j.arrow)]
+    return [o for o in dict.fromkeys(objects) if o is not None and _alive(o) and o.name in bpy.data.objects]
 
 
 def revert(body) -> None:

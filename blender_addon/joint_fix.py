@@ -25,7 +25,7 @@ from ca2t_core.errors import CA2TError, InputError
 from ca2t_core.geometry.motion import MotionParams
 
 from . import apply, joints, records
-from .operators import RESULT_NEEDED
+from .operators import OBJECT_MODE_NEEDED, RESULT_NEEDED, in_object_mode
 
 EDGE_SAMPLES = 4000  # surface samples of the body for the penetration test (the part gets a quarter)
 BODY_VERTICES = 20000  # at most about this many of the body's vertices join them
@@ -86,8 +86,8 @@ class _FixOperator:
         if apply.result_body(context.active_object) is None:
             cls.poll_message_set(RESULT_NEEDED)
             return False
-        if cls.needs_object_mode and context.mode != "OBJECT":
-            cls.poll_message_set("Switch to Object Mode first")
+        if cls.needs_object_mode and not in_object_mode(context, apply.result_body(context.active_object)):
+            cls.poll_message_set(OBJECT_MODE_NEEDED)
             return False
         return True
 

@@ -171,6 +171,13 @@ def background_modal(op, context, event, what: str, complete, fail, discard) -> 
         return {"CANCELLED"}
     if op._thread.is_alive():
         return {"RUNNING_MODAL"}
+    if "error" not in op._outcome and not objects_in_object_mode([body, *getattr(op, "_others", ())]):
+        # Edit Mode holds its own copy of the mesh and writes it back on leaving: a result
+        # applied now would be half overwritten (a door left twice). It waits for Object Mode.
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"CA2T: the {what} is ready: leave Edit Mode to apply "
+                                              "it (Esc drops it)")
+        return {"RUNNING_MODAL"}
     end_in_background(op, context)
     if "error" in op._outcome:
         # A user error keeps its message; anything else is a bug, reported as one with its
@@ -242,6 +249,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         with apply.at_rest([active, *others]):
             source = apply.read_source(active, context.evaluated_depsgraph_get(), others, context)
         self._others = others
+        self._read = apply.rest_state([active, *others])
         return active, source, image, path, predictor
 
     @staticmethod
@@ -251,6 +259,12 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
 
     def _finish(self, context, body, source, prediction, path):
         others = [o for o in getattr(self, "_others", ()) if o.name in bpy.data.objects]
+        if not objects_in_object_mode([body, *others]):
+            raise InputError("switch to Object Mode first: the result cannot be applied to a mesh "
+                             "in Edit Mode")
+        if apply.rest_state([body, *others]) != getattr(self, "_read", None):
+            raise InputError(f"'{body.name}' changed while the transfer ran (its mesh, modifiers or "
+                             "result were edited); nothing was changed: run Transfer again")
         split = apply.plan_split(source, prediction)  # refuses a bad prediction before any change
         for obj in [body, *others]:
             apply.revert(obj)  # the new result replaces the earlier one only now
@@ -331,13 +345,42 @@ RESULT_NEEDED = ("Make a transferred object active (its body, part or axis arrow
                  "Articulation first")
 
 
+# Why an operator on a result is greyed out outside Object Mode.
+OBJECT_MODE_NEEDED = ("Switch to Object Mode first (Tab): in Edit Mode the mesh being edited would "
+                      "overwrite the result")
+
+
+def objects_in_object_mode(objects) -> bool:
+    """True when none of ``objects`` (and of the result objects of those that hold one) is in
+    Edit Mode or another mode."""
+    result = []
+    for obj in objects:
+        if apply._alive(obj):
+            result.extend(apply.result_objects(apply.result_body(obj) or obj))
+    return all(getattr(o, "mode", "OBJECT") == "OBJECT" for o in result)
+
+
+def in_object_mode(context, body=None) -> bool:
+    """True when the scene is in Object Mode and neither ``body`` nor any of its parts is in
+    another mode. A result changed in Edit Mode would be undone half-way when Edit Mode writes
+    its copy of the mesh back (a reverted body losing the part's faces)."""
+    if context.mode != "OBJECT":
+        return False
+    return body is None or objects_in_object_mode([body])
+
+
 class _ResultOperator:
-    """Operators that act on an existing transfer result (the active object's body)."""
+    """Operators that act on an existing transfer result (the active object's body), in Object
+    Mode only: they swap and split meshes, which Edit Mode would overwrite."""
 
     @classmethod
     def poll(cls, context):
-        if apply.result_body(context.active_object) is None:
+        body = apply.result_body(context.active_object)
+        if body is None:
             cls.poll_message_set(RESULT_NEEDED)
+            return False
+        if not in_object_mode(context, body):
+            cls.poll_message_set(OBJECT_MODE_NEEDED)
             return False
         return True
 
