@@ -752,6 +752,128 @@ def revert(body) -> None:
         r.loaded_joint = r.active_joint = 0
 
 
+# ---- Transfer Again: the earlier result set aside until the new one stands ---------------------
+
+
+def _group_values(group) -> dict:
+    """Every writable property of the PropertyGroup ``group``, collections as lists of dicts
+    (arrays copied: Blender's are views of the live values)."""
+    values = {}
+    for prop in group.bl_rna.properties:
+        if prop.identifier == "rna_type":
+            continue
+        value = getattr(group, prop.identifier)
+        if prop.type == "COLLECTION":
+            values[prop.identifier] = [_group_values(item) for item in value]
+        elif not prop.is_readonly:
+            values[prop.identifier] = tuple(value) if getattr(prop, "is_array", False) else value
+    return values
+
+
+def _set_group_values(group, values: dict) -> None:
+    for name, value in values.items():
+        if isinstance(value, list):
+            collection = getattr(group, name)
+            collection.clear()
+            for item in value:
+                _set_group_values(collection.add(), item)
+        else:
+            setattr(group, name, value)
+
+
+@dataclass
+class SetAside:
+    """An earlier result taken off its body by :func:`set_aside`: the fields, the baked mesh
+    and modifier states, and its objects (unlinked from their collections, renamed so the new
+    result takes their names), with what :func:`put_back` needs to restore them."""
+
+    body: bpy.types.Object
+    values: dict
+    data: bpy.types.Mesh
+    modifiers: list
+    fake_user: bool
+    objects: list  # (object, its collections)
+    names: list  # (datablock, its name)
+
+
+def set_aside(body) -> SetAside | None:
+    """Take the result off ``body`` as :func:`revert` does (the original mesh and modifiers
+    shown, the merged objects shown, no result fields), but keep everything it deletes: a
+    failed Transfer Again puts it back with :func:`put_back`, a successful one deletes it with
+    :func:`discard_aside`. None when ``body`` holds no result."""
+    r = body.ca2t
+    if r.role != "BODY":
+        return None
+    aside = SetAside(body, _group_values(r), body.data, [(m.name, m.show_viewport, m.show_render)
+                                                         for m in body.modifiers],
+                     r.original_mesh.use_fake_user if r.original_mesh is not None else False, [], [])
+    for obj in result_objects(body):
+        if obj == body:
+            continue
+        aside.objects.append((obj, list(obj.users_collection)))
+        action = obj.animation_data.action if obj.animation_data else None
+        for block in (obj, obj.data, action):
+            if block is not None:
+                aside.names.append((block, block.name))
+                block.name = block.name[:50] + ".ca2t_aside"
+        for coll in obj.users_collection:
+            coll.objects.unlink(obj)
+    if r.original_mesh is not None and body.data is not None and body.data != r.original_mesh:
+        aside.names.append((body.data, body.data.name))
+        body.data.name = body.data.name[:50] + ".ca2t_aside"
+    with suspended_updates():
+        for name in ("part", "arrow"):
+            setattr(r, name, None)
+        r.joints.clear()
+    aside.data.use_fake_user = True  # kept through revert, which removes a baked mesh nobody uses
+    revert(body)  # the objects are unlinked and not referenced: revert only swaps the mesh back
+    aside.data.use_fake_user = False
+    return aside
+
+
+def put_back(aside: SetAside | None) -> None:
+    """Undo :func:`set_aside`: the earlier result on its body as it was."""
+    if aside is None:
+        return
+    body = aside.body
+    r = body.ca2t
+    with suspended_updates():
+        for obj, collections in aside.objects:
+            for coll in collections:
+                if obj.name not in coll.objects:
+                    coll.objects.link(obj)
+        for block, name in aside.names:
+            block.name = name
+        body.data = aside.data
+        _set_group_values(r, aside.values)
+        if r.original_mesh is not None:
+            r.original_mesh.use_fake_user = aside.fake_user
+        _show_modifiers(body, aside.modifiers)
+        for item in r.merged:  # hidden again, as while the result stood
+            if item.obj is not None and item.obj.name in bpy.context.view_layer.objects:
+                item.obj.hide_set(True)
+                item.obj.hide_render = True
+
+
+def discard_aside(aside: SetAside | None) -> None:
+    """Delete what :func:`set_aside` kept (the new result stands): the objects, their meshes
+    and actions, the earlier baked mesh."""
+    if aside is None:
+        return
+    for obj, _ in aside.objects:
+        if not _alive(obj):
+            continue
+        data = obj.data
+        action = obj.animation_data.action if obj.animation_data else None
+        bpy.data.objects.remove(obj)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+        if action is not None and action.users == 0:
+            bpy.data.actions.remove(action)
+    if _alive(aside.data) and aside.data.users == 0:
+        bpy.data.meshes.remove(aside.data)
+
+
 def resplit(context, body, moving) -> bpy.types.Object:
     """Split again with the candidate parts ``moving`` (P,) bool chosen by the user, keeping the
     (possibly edited) motion; no network run. The stored prediction stays the network's."""

@@ -266,10 +266,20 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             raise InputError(f"'{body.name}' changed while the transfer ran (its mesh, modifiers or "
                              "result were edited); nothing was changed: run Transfer again")
         split = apply.plan_split(source, prediction)  # refuses a bad prediction before any change
-        for obj in [body, *others]:
-            apply.revert(obj)  # the new result replaces the earlier one only now
-        part = apply.apply_prediction(context, body, source, prediction, path, split=split)
-        apply.hide_merged(body, others)
+        # The new result replaces the earlier one only now, and only when it stands: a failure
+        # on the way puts the earlier one back as it was.
+        aside = []
+        try:
+            for obj in [body, *others]:
+                aside.append(apply.set_aside(obj))
+            part = apply.apply_prediction(context, body, source, prediction, path, split=split)
+            apply.hide_merged(body, others)
+        except BaseException:
+            for earlier in reversed(aside):
+                apply.put_back(earlier)
+            raise
+        for earlier in aside:
+            apply.discard_aside(earlier)
         for obj in context.selected_objects:
             obj.select_set(False)
         part.select_set(True)
