@@ -149,6 +149,23 @@ def _alive(datablock) -> bool:
     return True
 
 
+def not_editable(obj) -> str | None:
+    """Why Transfer cannot change ``obj`` (a sentence saying what to do), or None. A linked
+    object, or one whose mesh is linked, is read-only here and is read again from its library
+    on reopening (a part added beside it would double what it shows); a library override keeps
+    its mesh in the library, so the split cannot be stored."""
+    fix = ("make it local first (Object > Relations > Make Local > Selected Objects and Data), "
+           "or transfer in the library's own file")
+    if obj.library is not None:
+        return f"'{obj.name}' is linked from the library '{obj.library.filepath}': {fix}"
+    if obj.override_library is not None:
+        return f"'{obj.name}' is a library override (its mesh stays in the library): {fix}"
+    data = obj.data
+    if data is not None and (data.library is not None or data.override_library is not None):
+        return f"the mesh '{data.name}' of '{obj.name}' comes from a library: {fix}"
+    return None
+
+
 def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> SourceMesh:
     """Bake ``obj``'s evaluated mesh (modifiers, shape keys) and read it as arrays; with
     ``others`` (other selected meshes), copies of all of them joined, one candidate part each."""

@@ -228,6 +228,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             cls.poll_message_set("Select the mesh object to animate (the object at rest) and make "
                                  "it active")
             return False
+        problem = apply.not_editable(apply.result_body(obj) or obj)
+        if problem is not None:
+            cls.poll_message_set(problem[0].upper() + problem[1:])
+            return False
         return True
 
     # -- shared steps ---------------------------------------------------------------------------
@@ -238,6 +242,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         active, others = _candidate_objects(context)
         if active is None or active.type != "MESH":
             raise InputError("select the mesh object to animate (the object at rest) and make it active")
+        for obj in [active, *others]:  # refused before any work: nothing is read or changed
+            problem = apply.not_editable(obj)
+            if problem is not None:
+                raise InputError(problem)
         path = self.image or context.scene.ca2t.image_path
         image = apply.load_image_array(path)
         if len(active.data.polygons) == 0 and active.ca2t.role != "BODY":
