@@ -99,6 +99,7 @@ class SourceMesh:
     candidates: np.ndarray | None
     n_polygons: int
     topology: tuple | None = field(default=None, repr=False)
+    body_candidate: int | None = None  # the active mesh's largest loose part, never split off
 
 
 def _bake(obj, depsgraph) -> bpy.types.Mesh:
@@ -181,17 +182,36 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
     co, corner_vert, _, _, _, loop_total = topology
     vertices = plan.transform_points(world, co.astype(np.float64))
     triangles, tri_polygon = _triangles(mesh, corner_vert, loop_total)
-    candidates = None
+    areas = plan.triangle_areas(vertices, triangles)
+    candidates, body_candidate = None, None
     attr = mesh.attributes.get(CANDIDATE_ATTRIBUTE)
     if attr is not None and attr.domain == "FACE":
         per_polygon = np.empty(len(mesh.polygons), np.int32)
         attr.data.foreach_get("value", per_polygon)
-        candidates = per_polygon[tri_polygon].astype(np.int64)
-        # Make ids contiguous 0..P-1 (objects may have been dropped).
-        _, candidates = np.unique(candidates, return_inverse=True)
         mesh.attributes.remove(attr)
-    return SourceMesh(mesh, world, vertices, triangles, tri_polygon,
-                      plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons), topology)
+        candidates, body_candidate = joined_candidates(vertices, triangles, areas,
+                                                       per_polygon[tri_polygon].astype(np.int64))
+    return SourceMesh(mesh, world, vertices, triangles, tri_polygon, areas, candidates,
+                      len(mesh.polygons), topology, body_candidate=body_candidate)
+
+
+def joined_candidates(vertices, triangles, areas, tri_object) -> tuple:
+    """(candidate part per triangle (T,) int64 ids 0..P-1, the body's candidate) of a mesh joined
+    from the active object (``tri_object`` 0) and the other selected ones (1, 2, ...): the
+    active mesh's own loose parts (``pseudo_parts``, as for a mesh alone; the largest, id 0, is
+    the body) and then one candidate per other object."""
+    from ca2t_core.geometry.pseudo_parts import pseudo_parts
+    tri_object = np.asarray(tri_object, dtype=np.int64)
+    own = tri_object == 0
+    out = np.empty(len(tri_object), np.int64)
+    first = 0
+    body = None
+    if own.any():
+        out[own] = pseudo_parts(vertices, triangles[own], areas=areas[own])
+        first, body = int(out[own].max()) + 1, 0
+    if (~own).any():  # contiguous ids (objects may have been dropped)
+        out[~own] = first + np.unique(tri_object[~own], return_inverse=True)[1].reshape(-1)
+    return out, body
 
 
 def _show_modifiers(body, visibility) -> None:
@@ -412,6 +432,14 @@ def plan_split(source: SourceMesh, prediction) -> SplitPlan:
         raise InputError("the prediction does not match the mesh (face count changed); run "
                          "Transfer again")
     moving_parts = plan.select_moving_parts(prediction.moving_parts, prediction.part_probabilities)
+    body = getattr(source, "body_candidate", None)
+    if body is not None and body < len(moving_parts) and moving_parts[body]:
+        # Selected Meshes as Parts: the active mesh is the body, whatever moves.
+        moving_parts[body] = False
+        if not moving_parts.any():
+            prob = np.array(prediction.part_probabilities, dtype=np.float64)
+            prob[body] = -np.inf
+            moving_parts[int(np.argmax(prob))] = True
     tri_moving = plan.moving_triangles(tri_parts, moving_parts)
     selected = plan.polygon_selection(source.tri_polygon, tri_moving, source.tri_area, source.n_polygons)
     if selected.all() or not selected.any():

@@ -215,8 +215,9 @@ class CA2T_SceneSettings(bpy.types.PropertyGroup):
                                      "hypotheses against the photo (render and compare)")
     use_selected: BoolProperty(name="Selected Meshes as Parts", default=False,
                                description="Also use the other selected meshes, each one as a candidate "
-                                           "part of the active object (copies are joined; the objects "
-                                           "stay as they are). Off: only the active mesh is transferred")
+                                           "part; the active mesh stays the body and its own loose parts "
+                                           "stay candidates (copies are joined; the objects stay as they "
+                                           "are). Off: only the active mesh is transferred")
 
 
 classes = (CA2T_PartProbability, CA2T_MergedObject, CA2T_Joint, CA2T_Result, CA2T_SceneSettings)

@@ -363,6 +363,11 @@ def test_several_selected_objects_are_the_candidate_parts(scene, files, predicto
     assert S.same_point_sets(np.concatenate([body_world, rest]), world, atol=1e-6)
     pred = predictor.predict(_expected_image(files), world, t, face_parts=candidates)
     moving = plan.select_moving_parts(pred.moving_parts, pred.part_probabilities)
+    if moving[0]:  # the active object is the body: its (one) loose part never moves
+        moving[0] = False
+        moving[int(np.argmax(np.where(np.arange(len(moving)) == 0, -np.inf, pred.part_probabilities)))] |= \
+            not moving.any()
+    assert [p.moving for p in body.ca2t.parts] == moving.tolist()
     tri_moving = plan.moving_triangles(pred.face_parts, moving)
     part_tris = np.array([p.vertices for p in body.ca2t.part.data.polygons])
     np.testing.assert_allclose(_centroids(rest, part_tris), _centroids(world, t[tri_moving]), atol=1e-5)
