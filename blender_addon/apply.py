@@ -100,12 +100,65 @@ class SourceMesh:
     n_polygons: int
     topology: tuple | None = field(default=None, repr=False)
     body_candidate: int | None = None  # the active mesh's largest loose part, never split off
+    live_modifiers: list = field(default_factory=list)  # not baked: they stay on body and part
 
 
-def _bake(obj, depsgraph) -> bpy.types.Mesh:
-    """A new Mesh: ``obj``'s evaluated mesh (modifiers, shape keys) in its object space."""
-    evaluated = obj.evaluated_get(depsgraph)
-    mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+# Modifiers that work the same on the split part as on the whole mesh (no other object, no
+# vertex group, no data of their own): where the render differs from the viewport they stay live.
+LIVE_MODIFIER_TYPES = {"SUBSURF", "BEVEL", "TRIANGULATE", "WEIGHTED_NORMAL", "SMOOTH", "SOLIDIFY",
+                       "DECIMATE", "EDGE_SPLIT", "WIREFRAME", "REMESH", "WELD"}
+
+
+def _renders_differently(mod) -> bool:
+    return mod.show_viewport != mod.show_render or (
+        mod.type == "SUBSURF" and mod.render_levels != mod.levels)
+
+
+def live_modifiers(obj) -> list:
+    """Names of the modifiers at the end of ``obj``'s stack that stay live on the body and on the
+    part (copied) instead of being baked into the split: from the first one that renders
+    differently from the viewport (a Subsurf with another render level, a render-only Bevel) to
+    the end, when all of them are of ``LIVE_MODIFIER_TYPES``; else none (everything is baked
+    and the render shows the viewport's result)."""
+    mods = list(obj.modifiers)
+    start = next((i for i, m in enumerate(mods) if _renders_differently(m)), None)
+    if start is None or any(m.type not in LIVE_MODIFIER_TYPES for m in mods[start:]):
+        return []
+    return [m.name for m in mods[start:]]
+
+
+def copy_modifiers(src, dst, names) -> None:
+    """Add copies of ``src``'s modifiers ``names`` (in order, every setting) to ``dst``."""
+    for name in names:
+        mod = src.modifiers.get(name)
+        if mod is None:
+            continue
+        new = dst.modifiers.new(mod.name, mod.type)
+        for prop in mod.bl_rna.properties:
+            if prop.is_readonly or prop.identifier in ("rna_type", "name", "type"):
+                continue
+            try:
+                setattr(new, prop.identifier, getattr(mod, prop.identifier))
+            except (AttributeError, TypeError, ValueError):
+                pass  # a setting this modifier type does not take here
+
+
+def _bake(obj, depsgraph, live=()) -> bpy.types.Mesh:
+    """A new Mesh: ``obj``'s evaluated mesh (modifiers, shape keys) in its object space, the
+    modifiers ``live`` left out (they stay on the objects)."""
+    shown = [(m, m.show_viewport) for m in obj.modifiers if m.name in live]
+    try:
+        if shown:
+            for mod, _ in shown:
+                mod.show_viewport = False
+            depsgraph.update()
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+    finally:
+        for mod, value in shown:
+            mod.show_viewport = value
+        if shown:
+            depsgraph.update()
     mesh.name = obj.data.name + ".ca2t_baked"
     return mesh
 
@@ -172,7 +225,8 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
     ``others`` (other selected meshes), copies of all of them joined, one candidate part each."""
     if obj is None or obj.type != "MESH":
         raise InputError("select a mesh object (the object at rest) and make it active")
-    mesh = _bake_joined(context or bpy.context, obj, others, depsgraph) if others else _bake(obj, depsgraph)
+    live = [] if others else live_modifiers(obj)  # joined copies: everything baked
+    mesh = _bake_joined(context or bpy.context, obj, others, depsgraph) if others else _bake(obj, depsgraph, live)
     if len(mesh.polygons) == 0:
         bpy.data.meshes.remove(mesh)
         raise InputError(f"'{obj.name}' has no faces; transfer needs a surface mesh "
@@ -192,7 +246,7 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
         candidates, body_candidate = joined_candidates(vertices, triangles, areas,
                                                        per_polygon[tri_polygon].astype(np.int64))
     return SourceMesh(mesh, world, vertices, triangles, tri_polygon, areas, candidates,
-                      len(mesh.polygons), topology, body_candidate=body_candidate)
+                      len(mesh.polygons), topology, body_candidate=body_candidate, live_modifiers=live)
 
 
 def joined_candidates(vertices, triangles, areas, tri_object) -> tuple:
@@ -472,25 +526,28 @@ def split_meshes(body, source: SourceMesh, split: SplitPlan):
     return part_mesh, body_mesh
 
 
-def swap_body_mesh(body, body_mesh) -> tuple:
+def swap_body_mesh(body, body_mesh, live=()) -> tuple:
     """Step 3: ``body`` shows ``body_mesh``; its original mesh is kept (Revert puts it back) and
-    the modifiers baked into the split are hidden. Returns (original mesh, the hidden modifiers
-    as [name, show_viewport, show_render] lists)."""
+    the modifiers baked into the split are hidden (not those in ``live``, which stay as they
+    are). Returns (original mesh, the hidden modifiers as [name, show_viewport, show_render]
+    lists)."""
     original = body.data
     original.use_fake_user = True
     hidden = []
     for mod in body.modifiers:
-        if mod.show_viewport or mod.show_render:
+        if mod.name not in live and (mod.show_viewport or mod.show_render):
             hidden.append([mod.name, mod.show_viewport, mod.show_render])
             mod.show_viewport = mod.show_render = False
     body.data = body_mesh
     return original, hidden
 
 
-def make_part_objects(body, part_mesh, world: np.ndarray) -> tuple:
-    """Step 4: the part object (its material links copied from the body) and the axis helper,
-    both in the body's collections and parented to it keeping ``world``. Returns (part, arrow)."""
+def make_part_objects(body, part_mesh, world: np.ndarray, live=()) -> tuple:
+    """Step 4: the part object (its material links and the ``live`` modifiers copied from the
+    body) and the axis helper, both in the body's collections and parented to it keeping
+    ``world``. Returns (part, arrow)."""
     part = bpy.data.objects.new(body.name + "_part", part_mesh)
+    copy_modifiers(body, part, live)
     _link_like(part, body)
     for i, slot in enumerate(body.material_slots):
         if slot.link == "OBJECT" and i < len(part.material_slots):
@@ -576,8 +633,9 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
     known = {"objects": _ids(bpy.data.objects), "actions": _ids(bpy.data.actions), "meshes": _ids(bpy.data.meshes)}
     try:
         part_mesh, body_mesh = split_meshes(body, source, split)
-        original, hidden = swap_body_mesh(body, body_mesh)
-        part, arrow = make_part_objects(body, part_mesh, source.world)
+        live = getattr(source, "live_modifiers", ())
+        original, hidden = swap_body_mesh(body, body_mesh, live)
+        part, arrow = make_part_objects(body, part_mesh, source.world, live)
         store_result(body, part, arrow, original, hidden, split, prediction, image_path)
         rekey(body, context.scene)
         records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
