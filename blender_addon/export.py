@@ -35,7 +35,9 @@ def export_gltf(context, body, path: str) -> str:
     selected = [o for o in context.selected_objects]
     active = view_layer.objects.active
     frame = context.scene.frame_current
-    exported = [body, *joints.parts(body)]
+    parts = joints.parts(body)
+    frames = _joint_frames(context, body, parts) if _sheared(body) else []
+    exported = [body, *parts, *(f for f, _, _ in frames)]
     for o in selected:
         o.select_set(False)
     for o in exported:
@@ -47,14 +49,47 @@ def export_gltf(context, body, path: str) -> str:
                                   export_animations=True, export_force_sampling=True,
                                   export_apply=False, export_cameras=False, export_lights=False)
     finally:
+        for empty, part, parent_inverse in frames:  # the parts back on the body, as they were
+            part.parent = body
+            part.matrix_parent_inverse = parent_inverse
         for o in exported:
             o.select_set(False)
         for o in selected:
             if o.name in view_layer.objects:
                 o.select_set(True)
         view_layer.objects.active = active
+        for empty, _, _ in frames:
+            bpy.data.objects.remove(empty)
         context.scene.frame_set(frame)
     return path
+
+
+def _sheared(body) -> bool:
+    """True when ``body``'s world matrix scales unevenly (or shears): a part's parent space is
+    then no translation / rotation / scale that a glTF node can hold."""
+    m = np.array(body.matrix_world, dtype=np.float64)[:3, :3]
+    gram = m.T @ m
+    mean = float(np.trace(gram)) / 3.0
+    return bool(np.abs(gram - mean * np.eye(3)).max() > 1e-6 * max(mean, 1e-12))
+
+
+def _joint_frames(context, body, parts) -> list:
+    """For the export of a body with a sheared world matrix: each part moved (for the export
+    only) under an empty at the frame its keys are in (its parent space, the world when its
+    joint was made), so the file holds the part's motion without the body's scale; returns
+    [(empty, part, its matrix_parent_inverse)] to put back."""
+    from mathutils import Matrix
+    frames = []
+    for part in parts:
+        parent_inverse = part.matrix_parent_inverse.copy()
+        empty = bpy.data.objects.new(part.name + "_frame", None)
+        context.scene.collection.objects.link(empty)
+        empty.matrix_world = body.matrix_world @ parent_inverse
+        frames.append((empty, part, parent_inverse))
+        part.parent = empty
+        part.matrix_parent_inverse = Matrix.Identity(4)
+    context.view_layer.update()
+    return frames
 
 
 def _material(mat) -> Material:
