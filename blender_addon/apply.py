@@ -101,6 +101,7 @@ class SourceMesh:
     topology: tuple | None = field(default=None, repr=False)
     body_candidate: int | None = None  # the active mesh's largest loose part, never split off
     live_modifiers: list = field(default_factory=list)  # not baked: they stay on body and part
+    candidate_names: list = field(default_factory=list)  # per candidate: its object's name, or ""
 
 
 # Modifiers that work the same on the split part as on the whole mesh (no other object, no
@@ -243,10 +244,16 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
         per_polygon = np.empty(len(mesh.polygons), np.int32)
         attr.data.foreach_get("value", per_polygon)
         mesh.attributes.remove(attr)
-        candidates, body_candidate = joined_candidates(vertices, triangles, areas,
-                                                       per_polygon[tri_polygon].astype(np.int64))
+        tri_object = per_polygon[tri_polygon].astype(np.int64)
+        candidates, body_candidate = joined_candidates(vertices, triangles, areas, tri_object)
+        objects = [obj, *others]
+        n_own = int(candidates[tri_object == 0].max()) + 1 if (tri_object == 0).any() else 0
+        names = [""] * n_own + [objects[k].name for k in np.unique(tri_object[tri_object != 0])]
+    else:
+        names = []
     return SourceMesh(mesh, world, vertices, triangles, tri_polygon, areas, candidates,
-                      len(mesh.polygons), topology, body_candidate=body_candidate, live_modifiers=live)
+                      len(mesh.polygons), topology, body_candidate=body_candidate, live_modifiers=live,
+                      candidate_names=names)
 
 
 def joined_candidates(vertices, triangles, areas, tri_object) -> tuple:
@@ -476,6 +483,7 @@ class SplitPlan:
     part_counts: np.ndarray
     shares: np.ndarray
     prediction_json: str
+    names: list = field(default_factory=list)  # per candidate part: its object's name, or ""
 
 
 def plan_split(source: SourceMesh, prediction) -> SplitPlan:
@@ -502,11 +510,18 @@ def plan_split(source: SourceMesh, prediction) -> SplitPlan:
     motion = prediction.motion.canonical()
     part_vertices = source.vertices[source.triangles[selected[source.tri_polygon]].reshape(-1)]
     poly_parts = plan.polygon_parts(source.tri_polygon, tri_parts, source.tri_area, source.n_polygons)
+    labels = None
+    if getattr(prediction, "hypotheses", None):
+        from .hypotheses import hypothesis_labels
+        labels = hypothesis_labels(source.vertices, source.triangles, tri_parts,
+                                   [h.to_dict() if hasattr(h, "to_dict") else h for h in prediction.hypotheses],
+                                   prediction.normalization, getattr(source, "candidate_names", ()))
     return SplitPlan(selected=selected, motion=motion, pivot=plan.pivot_point(motion, part_vertices),
                      moving_parts=moving_parts,
                      part_counts=np.bincount(poly_parts, minlength=len(moving_parts)),
                      shares=getattr(prediction, "part_movable_share", prediction.part_probabilities),
-                     prediction_json=packed_prediction(prediction, poly_parts, moving_parts))
+                     prediction_json=packed_prediction(prediction, poly_parts, moving_parts, labels),
+                     names=list(getattr(source, "candidate_names", ())))
 
 
 def split_meshes(body, source: SourceMesh, split: SplitPlan):
@@ -590,6 +605,7 @@ def store_result(body, part, arrow, original, hidden: list, split: SplitPlan, pr
             item = result.parts.add()
             item.index, item.probability, item.movable_share = i, float(probability), float(share)
             item.moving, item.faces = bool(moving), int(split.part_counts[i])
+            item.name = split.names[i] if i < len(split.names) else ""
         result.prediction_json = split.prediction_json
         for obj, role in ((part, "PART"), (arrow, "ARROW")):
             obj.ca2t.role = role
@@ -674,16 +690,18 @@ def pack_prediction(d: dict) -> str:
     return json.dumps(d)
 
 
-def packed_prediction(prediction, poly_parts, split) -> str:
+def packed_prediction(prediction, poly_parts, split, labels=None) -> str:
     """``pack_prediction(prediction_dict(prediction, poly_parts, split))`` without the per-part
     face lists in between (a million faces: the lists and their JSON copy took a second): the
     parts' fields and ``split``, then ``poly_parts`` packed. The same text, character for
-    character."""
+    character. ``labels``: one row text per hypothesis, stored as its ``label``."""
     import base64
     import zlib
     d = json.loads(json.dumps(prediction.to_dict(faces=False)))  # the JSON types, as pack's copy
     for i, part in enumerate(d.get("parts", [])):
         part["split"] = bool(split[i])
+    for h, label in zip(d.get("hypotheses", []) if labels is not None else [], labels or []):
+        h["label"] = label
     if d.get("parts"):
         ids = np.asarray(poly_parts, dtype=np.int32)
         d["face_parts"] = {"encoding": "int32-zlib-base64",
@@ -986,6 +1004,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
     r = body.ca2t
     d = unpack_prediction(r.prediction_json)
     motion, image_path = current_motion(body), r.image_path
+    names = [item.name for item in r.parts]
     revert(body)
     source = read_source(body, context.evaluated_depsgraph_get())
     poly_parts = np.full(source.n_polygons, -1, np.int64)
@@ -1004,8 +1023,9 @@ def resplit(context, body, moving) -> bpy.types.Object:
         moving_parts=np.asarray(moving, bool), face_parts=poly_parts[source.tri_polygon])
     part = apply_prediction(context, body, source, prediction, image_path)
     # Keep the network's prediction on record, with the user's choice of parts.
-    for p, item in zip(d["parts"], r.parts):
+    for p, item, name in zip(d["parts"], r.parts, names):
         p["split"] = bool(item.moving)
+        item.name = name
     with suspended_updates():
         r.prediction_json = pack_prediction(d)
     return part

@@ -497,9 +497,9 @@ class OBJECT_OT_ca2t_next_hypothesis(_ResultOperator, bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         context.view_layer.objects.active = body
-        n = len(hypotheses.stored(body)[0])
-        self.report({"INFO"}, f"hypothesis {index + 1} of {n}: {h['motion']['type']} "
-                              f"({h.get('source', '?')}), score {h['score']:.3f}")
+        hyps = hypotheses.stored(body)[0]
+        self.report({"INFO"}, f"hypothesis {hypotheses.ranked(hyps).index(index) + 1} of {len(hyps)}: "
+                              f"{hypotheses.row_label(h)}, {hypotheses.score_text(h)}")
         return {"FINISHED"}
 
 

@@ -114,14 +114,13 @@ class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
 
 
 class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
-    """The hypotheses refinement ranked (by the joint critic where it is installed), each with
-    its score; the shown one is marked, Next Hypothesis walks them in this order."""
+    """The hypotheses refinement ranked, best first by the score that ranks them (the joint
+    critic's, the mask match and the prior together), each saying which part moves and how; the
+    shown one is marked, Next Hypothesis walks them in this order."""
 
     bl_label = "Hypotheses"
 
     def draw(self, context):
-        from ca2t_core.refinement.refine import hypothesis_label, hypothesis_score_text
-
         from . import hypotheses
         body = apply.result_body(context.active_object)
         hyps, active = hypotheses.stored(body)
@@ -130,15 +129,16 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
             col.label(text="None kept (Refine was off)")
             return
         ok = set(hypotheses.usable(body))
-        for i, h in enumerate(hyps):
+        for number, i in enumerate(hypotheses.ranked(hyps), 1):
+            h = hyps[i]
             row = col.row(align=True)
             row.enabled = i in ok
             op = row.operator("object.ca2t_next_hypothesis",
-                              text=f"{i + 1}. {hypothesis_label(h)}",
+                              text=f"{number}. {hypotheses.row_label(h)}",
                               icon="RADIOBUT_ON" if i == active else "RADIOBUT_OFF",
                               depress=i == active, emboss=False)
             op.index = i
-            row.label(text=hypothesis_score_text(h))
+            row.label(text=hypotheses.score_text(h))
         self.layout.operator("object.ca2t_next_hypothesis", icon="FORWARD").index = -1
 
 
@@ -151,7 +151,7 @@ class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):
         col.label(text="Ticked parts move (click to change)")
         for item in r.parts:
             row = col.row()
-            op = row.operator("object.ca2t_toggle_part", text=f"part {item.index}: {item.faces} faces",
+            op = row.operator("object.ca2t_toggle_part", text=part_row_text(item),
                               icon="CHECKBOX_HLT" if item.moving else "CHECKBOX_DEHLT", emboss=False)
             op.index = item.index
             row.label(text=part_probability_text(item.probability))
@@ -177,6 +177,13 @@ class VIEW3D_PT_ca2t_export(_ResultPanel, bpy.types.Panel):
         row.operator("export_scene.ca2t_gltf", text="glTF (.glb)")
         row.operator("export_scene.ca2t_urdf", text="URDF")
         row.operator("export_scene.ca2t_mjcf", text="MJCF")
+
+
+def part_row_text(item) -> str:
+    """A candidate part's row, numbered from 1 as the hypotheses name the parts: "Part 1: 408
+    Faces", "Door (Part 2): 12 Faces" for a part from another selected object."""
+    number = f"Part {item.index + 1}"
+    return f"{item.name} ({number}): {item.faces} Faces" if item.name else f"{number}: {item.faces} Faces"
 
 
 def part_probability_text(probability: float) -> str:

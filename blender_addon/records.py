@@ -37,7 +37,7 @@ def suspended_updates():
 JOINT_FIELDS = ("part", "arrow", "mesh_pivot", "motion_type", "axis", "pivot", "magnitude",
                 "image_path", "prediction_json", "azimuth", "elevation", "inplane", "fov",
                 "cam_distance", "norm_center", "norm_scale")
-PART_FIELDS = ("index", "probability", "movable_share", "moving", "faces")
+PART_FIELDS = ("index", "probability", "movable_share", "moving", "faces", "name")
 
 
 def pose_angles(pose) -> tuple:

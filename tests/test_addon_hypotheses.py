@@ -217,10 +217,54 @@ def test_the_panel_lists_every_hypothesis_with_its_score_and_marks_the_shown_one
     scores = [r[1] for r in rows if r[0] == "label"]
     assert len(buttons) == len(hyps) + 1 and buttons[-1][1] == ""  # one per hypothesis, then Next
     assert [b[2] for b in buttons[:-1]] == ["RADIOBUT_ON" if i == active else "RADIOBUT_OFF"
-                                            for i in range(len(hyps))]
-    from ca2t_core.refinement.refine import hypothesis_label
-    # the critic's score where it ranked them, else the mask match; a person's label on each
-    assert scores == [f"critic {h['critic_score']:.2f}" if h.get("critic_score") is not None
-                      else f"match {h['score']:.2f}" for h in hyps]
-    assert [b[1] for b in buttons[:-1]] == [f"{i + 1}. {hypothesis_label(h)}" for i, h in enumerate(hyps)]
+                                            for i in hypotheses.ranked(hyps)]
+    # listed and numbered by the score that ranks them, which each row shows; a label that says
+    # which part moves and how
+    order = hypotheses.ranked(hyps)
+    assert scores == [f"score {hyps[i]['score']:.2f}" for i in order]
+    assert [hyps[i]["score"] for i in order] == sorted((h["score"] for h in hyps), reverse=True)
+    assert [b[1] for b in buttons[:-1]] == [f"{k + 1}. {hyps[i]['label']}" for k, i in enumerate(order)]
     assert not any("snap:" in b[1] for b in buttons)
+
+
+def test_each_row_says_which_part_moves_and_how_and_the_report_matches_it(files, steered, capfd):
+    from blender_addon import hypotheses
+    obj = _transferred(files, steered)
+    hyps, _ = hypotheses.stored(obj)
+    labels = [h["label"] for h in hyps]
+    assert len(set(labels)) == len(labels), labels  # no two rows read the same
+    for h in hyps:
+        ids = sorted(h["moving_parts"])
+        who = f"Part {ids[0] + 1}" if len(ids) == 1 else "Parts " + ", ".join(str(i + 1) for i in ids)
+        assert h["label"].startswith(who + ": "), h["label"]
+        assert any(w in h["label"] for w in ("hinge on its", "slide ", "turns ")), h["label"]
+    capfd.readouterr()
+    assert bpy.ops.object.ca2t_next_hypothesis() == {"FINISHED"}
+    shown = hypotheses.stored(obj)[1]
+    number = hypotheses.ranked(hyps).index(shown) + 1
+    out = capfd.readouterr().out
+    assert f"hypothesis {number} of {len(hyps)}: {hyps[shown]['label']}, score {hyps[shown]['score']:.2f}" in out
+
+
+@pytest.mark.parametrize("kind,axis,origin,words", [
+    ("revolute", (0, 0, 1), (0.0, -0.3, 0.0), "hinge on its left edge"),
+    ("revolute", (0, 0, -1), (0.5, -0.3, 0.0), "hinge on its right edge"),
+    ("revolute", (1, 0, 0), (0.0, -0.3, 0.0), "hinge on its bottom edge"),
+    ("revolute", (1, 0, 0), (0.0, -0.3, 1.0), "hinge on its top edge"),
+    ("revolute", (0, 0, 1), (0.25, -0.3, 0.5), "turns about its centre"),
+    ("prismatic", (0, -1, 0), (0, 0, 0), "slide out"),
+    ("prismatic", (0, 1, 0), (0, 0, 0), "slide in"),
+    ("prismatic", (-1, 0, 0), (0, 0, 0), "slide left"),
+])
+def test_motion_words_as_the_photo_shows_the_part(kind, axis, origin, words):
+    """A door panel x 0..0.5, z 0..1 at the front (y -0.3), seen from the front (the camera's
+    right +X, up +Z, towards the viewer -Y)."""
+    from blender_addon import hypotheses
+    points = np.array([[x, y, z] for x in (0.0, 0.5) for y in (-0.31, -0.29) for z in (0.0, 1.0)])
+    camera = np.eye(4)
+    camera[:3, :3] = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]).T  # columns: right, up, back
+    camera[:3, 3] = (0.25, -3.0, 0.5)
+    motion = MotionParams(kind, np.array(axis, float), np.array(origin, float), 0.8)
+    assert hypotheses.motion_words(points, motion, camera) == words
+    assert hypotheses.part_words([1], ["", "Door"]) == "Door (part 2)"
+    assert hypotheses.part_words([2]) == "Part 3" and hypotheses.part_words([0, 2]) == "Parts 1, 3"
