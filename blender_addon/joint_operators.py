@@ -25,6 +25,7 @@ from .operators import (
     running_poll,
     start_in_background,
 )
+from .properties import PATH_OPTIONS
 
 
 class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
@@ -35,7 +36,7 @@ class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
     bl_label = "Add Joint from Photo"
     bl_options = {"REGISTER", "UNDO"}
 
-    image: StringProperty(name="Image", subtype="FILE_PATH",
+    image: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS,
                           description="Photo with the new part moved; empty uses the panel's image")
 
     _thread = None
@@ -78,9 +79,7 @@ class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
     def _finish(self, context, body, prediction, path):
         part = joints.finish_joint(context, body, self._inputs, prediction, path)
         self._inputs = None  # the split used the baked mesh
-        for obj in context.selected_objects:
-            obj.select_set(False)
-        part.select_set(True)
+        part.select_set(True)  # the user's selection stays
         body.select_set(True)
         context.view_layer.objects.active = body
         r = body.ca2t
@@ -105,7 +104,7 @@ class OBJECT_OT_ca2t_add_joint(_ResultOperator, bpy.types.Operator):
         try:
             key = predictor_key(context)
             body, image, path = self._prepare(context)
-        except (CA2TError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - reported: a user error, or a bug as a bug
             return self._fail(exc)
         self._state = body, path
         arrays, seed = self._inputs.arrays, context.scene.ca2t.seed
@@ -154,7 +153,7 @@ class EXPORT_SCENE_OT_ca2t_mjcf(_ResultOperator, bpy.types.Operator):
     bl_idname = "export_scene.ca2t_mjcf"
     bl_label = "Export MJCF"
 
-    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", options=PATH_OPTIONS)
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)

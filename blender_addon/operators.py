@@ -21,6 +21,7 @@ from bpy_extras.io_utils import ExportHelper
 from ca2t_core.errors import CA2TError, InputError
 
 from . import apply, export, preferences, records
+from .properties import PATH_OPTIONS
 
 _PREDICTORS: dict = {}
 
@@ -156,7 +157,9 @@ def background_modal(op, context, event, what: str, complete, fail, discard) -> 
     ``discard()`` only drops it."""
     if event.type == "ESC":
         end_in_background(op, context)  # the thread finishes on its own; its result is dropped
-        return fail(InputError(f"{what} cancelled"))
+        discard()
+        op.report({"INFO"}, f"{what} cancelled")  # the user's choice, not an error
+        return {"CANCELLED"}
     if event.type != "TIMER":
         return {"PASS_THROUGH"}
     op._ticks += 1
@@ -192,9 +195,10 @@ def background_modal(op, context, event, what: str, complete, fail, discard) -> 
 
 
 def report_failure(op, exc, what: str) -> set:
-    """Report ``exc``: a user error (``CA2TError``, ``ValueError``) with its message, anything
-    else as a bug of CA2T, its traceback in the console. Returns ``{'CANCELLED'}``."""
-    if not isinstance(exc, (CA2TError, ValueError)):
+    """Report ``exc``: a user error (``CA2TError``) with its message, anything else (a
+    ``ValueError`` from inside the predictor included) as a bug of CA2T, its traceback in the
+    console. Returns ``{'CANCELLED'}``."""
+    if not isinstance(exc, CA2TError):
         # the worker thread's exception carries its own traceback
         traceback.print_exception(type(exc), exc, exc.__traceback__)
         exc = f"{what} failed, a bug in CA2T ({type(exc).__name__}: {exc}); the console has the details"
@@ -210,7 +214,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
     bl_label = "Transfer Articulation"
     bl_options = {"REGISTER", "UNDO"}
 
-    image: StringProperty(name="Image", subtype="FILE_PATH",
+    image: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS,
                           description="Reference image; empty uses the one set in the panel")
 
     _thread = None
@@ -288,8 +292,8 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             raise
         for earlier in aside:
             apply.discard_aside(earlier)
-        for obj in context.selected_objects:
-            obj.select_set(False)
+        # The user's selection stays (the objects the result hid cannot be selected); the part
+        # and the body join it, the body active.
         part.select_set(True)
         context.view_layer.objects.active = body
         body.select_set(True)
@@ -334,7 +338,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             return self.execute(context)
         try:
             self._state = self._prepare(context, load=False)
-        except (CA2TError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - reported: a user error, or a bug as a bug
             return self._fail(exc)
         body, source, image, path, key = self._state
         seed, refine = context.scene.ca2t.seed, context.scene.ca2t.refine
@@ -587,7 +591,7 @@ class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
     bl_idname = "export_scene.ca2t_urdf"
     bl_label = "Export URDF"
 
-    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", options=PATH_OPTIONS)
     frame: bpy.props.EnumProperty(
         name="Frame", default="blender",
         items=[("blender", "Blender", "model.urdf in Blender's frame: +Z up, front -Y"),

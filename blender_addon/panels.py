@@ -164,7 +164,7 @@ class VIEW3D_PT_ca2t_camera(_ResultPanel, bpy.types.Panel):
     def draw(self, context):
         r = apply.result_body(context.active_object).ca2t
         col = self.layout.column(align=True)
-        for name in ("azimuth", "elevation", "inplane", "fov", "cam_distance"):
+        for name in ("azimuth", "elevation", "inplane", "field_of_view", "cam_distance"):
             col.prop(r, name)
         self.layout.operator("object.ca2t_match_camera", icon="CAMERA_DATA")
 

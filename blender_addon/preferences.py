@@ -16,6 +16,7 @@ import bpy
 from bpy.props import EnumProperty, FloatProperty, IntProperty, StringProperty
 
 from . import installer
+from .properties import PATH_OPTIONS
 
 ADDON = __package__
 
@@ -115,10 +116,10 @@ class CA2T_AddonPreferences(bpy.types.AddonPreferences):
     bl_idname = ADDON
 
     site_packages: StringProperty(
-        name="Extra Site-Packages", subtype="DIR_PATH", update=_paths_changed,
+        name="Extra Site-Packages", subtype="DIR_PATH", update=_paths_changed, options=PATH_OPTIONS,
         description="A Python 3.11 site-packages folder that already holds torch")
     checkpoint: StringProperty(
-        name="Checkpoint", subtype="FILE_PATH",
+        name="Checkpoint", subtype="FILE_PATH", options=PATH_OPTIONS,
         description="CA2T-Net weights (.pt); empty uses the weights shipped with the add-on")
     device: EnumProperty(name="Device", items=_DEVICES, default="cpu")
     threads: IntProperty(
@@ -251,7 +252,7 @@ class WM_OT_ca2t_install_torch(bpy.types.Operator):
         if not online_access():
             self.report({"ERROR"}, "Online access is off (Preferences > System > Network > Allow "
                                    "Online Access): turn it on to install PyTorch, or set 'Extra "
-                                   "site-packages' to an environment with torch")
+                                   "Site-Packages' to an environment with torch")
             return None
         target = user_site_packages(create=True)
         if not target:

@@ -14,6 +14,8 @@ Editing the motion or the animation settings calls ``apply.rekey`` through the u
 so the keyframes always show what the panel says.
 """
 
+import math
+
 import bpy
 from bpy.props import (
     BoolProperty,
@@ -27,6 +29,11 @@ from bpy.props import (
 )
 
 from . import apply, records
+
+# File and folder properties take paths relative to the .blend file ("//photo.png"); Blender 5.0
+# warns about such a path in a property that does not say so (the option is new in 4.5).
+PATH_OPTIONS = ({"PATH_SUPPORTS_BLEND_RELATIVE"}
+                if "is_path_supports_blend_relative" in bpy.types.Property.bl_rna.properties else set())
 
 
 def _rekey(self, context):
@@ -112,7 +119,7 @@ class CA2T_Joint(bpy.types.PropertyGroup):
     axis: FloatVectorProperty(name="Axis", size=3, default=(0.0, 0.0, 1.0))
     pivot: FloatVectorProperty(name="Pivot", size=3, subtype="TRANSLATION")
     magnitude: FloatProperty(name="Magnitude")
-    image_path: StringProperty(name="Image", subtype="FILE_PATH")
+    image_path: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS)
     prediction_json: StringProperty()
     azimuth: FloatProperty(subtype="ANGLE")
     elevation: FloatProperty(subtype="ANGLE")
@@ -122,6 +129,14 @@ class CA2T_Joint(bpy.types.PropertyGroup):
     norm_center: FloatVectorProperty(size=3)
     norm_scale: FloatProperty(default=1.0)
     parts: CollectionProperty(type=CA2T_PartProbability)
+
+
+def _get_fov(self):
+    return math.radians(self.fov)
+
+
+def _set_fov(self, value):
+    self.fov = math.degrees(value)
 
 
 def _get_angle(self):
@@ -166,7 +181,7 @@ class CA2T_Result(bpy.types.PropertyGroup):
     # The same value shown in the scene's angle / length unit.
     angle: FloatProperty(name="Angle", subtype="ANGLE", get=_get_angle, set=_set_angle,
                          description="How far the part turns, right-hand rule about the axis")
-    distance: FloatProperty(name="Distance", subtype="DISTANCE", unit="LENGTH", get=_get_angle,
+    distance: FloatProperty(name="Slide Distance", subtype="DISTANCE", unit="LENGTH", get=_get_angle,
                             set=_set_angle, description="How far the part slides along the axis")
 
     # Angles as Blender keeps them: radians, shown in the scene's rotation unit. ca2t_core's
@@ -176,18 +191,23 @@ class CA2T_Result(bpy.types.PropertyGroup):
                                        "view (positive: seen from the right)")
     elevation: FloatProperty(name="Elevation", subtype="ANGLE",
                              description="Predicted camera: angle above the object's centre")
-    inplane: FloatProperty(name="In-plane", subtype="ANGLE",
+    inplane: FloatProperty(name="In-Plane", subtype="ANGLE",
                            description="Predicted camera roll about its viewing direction (positive: "
                                        "the picture turns counter-clockwise)")
-    fov: FloatProperty(name="FOV", default=40.0, min=1.0, max=179.0,
-                       description="Predicted field of view across the photo's longer side, degrees")
-    cam_distance: FloatProperty(name="Distance", default=2.0, min=1e-4,
+    fov: FloatProperty(name="FOV (Degrees)", default=40.0, min=1.0, max=179.0,
+                       description="Predicted field of view across the photo's longer side, degrees "
+                                   "(stored; the panel shows Field of View)")
+    # The field of view as the panel shows it: an angle in the scene's rotation unit.
+    field_of_view: FloatProperty(name="Field of View", subtype="ANGLE", get=_get_fov, set=_set_fov,
+                                 min=math.radians(1.0), max=math.radians(179.0),
+                                 description="Predicted field of view across the photo's longer side")
+    cam_distance: FloatProperty(name="Camera Distance", default=2.0, min=1e-4,
                                 description="Predicted camera distance, normalized units")
     norm_center: FloatVectorProperty(size=3, description="Normalization centre (world)")
     norm_scale: FloatProperty(default=1.0, description="Normalization scale (1 / largest extent)")
 
     parts: CollectionProperty(type=CA2T_PartProbability)
-    image_path: StringProperty(name="Image", subtype="FILE_PATH")
+    image_path: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS)
     prediction_json: StringProperty(description="The prediction as the predictor returned it")
     # Several joints: one record each; the fields above hold joint ``loaded_joint`` (joints.py).
     joints: CollectionProperty(type=CA2T_Joint)
@@ -197,7 +217,7 @@ class CA2T_Result(bpy.types.PropertyGroup):
 
 
 class CA2T_SceneSettings(bpy.types.PropertyGroup):
-    image_path: StringProperty(name="Reference Image", subtype="FILE_PATH",
+    image_path: StringProperty(name="Reference Image", subtype="FILE_PATH", options=PATH_OPTIONS,
                                description="Photo of the object with its part moved",
                                update=_load_image)
     frame_start: IntProperty(name="Rest Frame", default=1, update=_rekey_scene,

@@ -170,7 +170,7 @@ def test_escape_cancels_and_a_deleted_body_ends_the_run(body):
     run, context = _start()
     assert run.modal(context, ESC) == {"CANCELLED"}
     _ended(run, context)
-    assert run.reports == [({"ERROR"}, "joint prediction cancelled")]
+    assert run.reports == [({"INFO"}, "joint prediction cancelled")]  # the user's choice, not an error
     run._thread.join(120)
     assert _state() == before
     run, context = _start()

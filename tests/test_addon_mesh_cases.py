@@ -24,7 +24,8 @@ def _fresh(files):
 
 
 def test_one_piece_mesh_says_how_to_split_it():
-    with pytest.raises(ValueError, match="Separate > By Loose Parts"):
+    from ca2t_core.errors import InputError
+    with pytest.raises(InputError, match="Separate > By Loose Parts"):  # the user's to fix
         plan.select_moving_parts([True], [0.2])
 
 

@@ -135,7 +135,7 @@ def test_escape_cancels_a_run_and_changes_nothing(gated):
     run, context = _start(gated)
     assert run.modal(context, ESC) == {"CANCELLED"}
     _ended(run, context)
-    assert run.reports == [({"ERROR"}, "transfer cancelled")]
+    assert run.reports == [({"INFO"}, "transfer cancelled")]  # the user's choice, not an error
     assert bpy.ops.object.ca2t_transfer.poll()
     gated.release.set()
     run._thread.join(120)

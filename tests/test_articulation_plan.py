@@ -54,7 +54,8 @@ def test_selected_parts_always_leave_a_body_and_a_part():
     assert select_moving_parts([False, True, False], prob).tolist() == [False, True, False]
     assert select_moving_parts([False, False, False], prob).tolist() == [False, True, False]
     assert select_moving_parts([True, True, True], prob).tolist() == [False, True, True]
-    with pytest.raises(ValueError, match="one piece.*Separate > By Loose Parts"):
+    from ca2t_core.errors import InputError
+    with pytest.raises(InputError, match="one piece.*Separate > By Loose Parts"):  # the user's to fix
         select_moving_parts([True], [1.0])
 
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..geometry.articulated import ArticulatedObject, Joint, Link, Mesh
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, rotation_matrix
 from ..geometry.sampling import face_areas
@@ -61,7 +62,7 @@ def select_moving_parts(moving_parts, part_probabilities) -> np.ndarray:
     moving = np.asarray(moving_parts, dtype=bool).copy()
     prob = np.asarray(part_probabilities, dtype=np.float64)
     if len(moving) < 2:
-        raise ValueError("the mesh is one piece and none of its faces was predicted to move, so "
+        raise InputError("the mesh is one piece and none of its faces was predicted to move, so "
                          "there is nothing to split off: separate the moving part first (Edit Mode > "
                          "Mesh > Separate > By Loose Parts, or select the part's faces and Separate > "
                          "Selection), then select both objects, tick Selected Meshes as Parts and run Transfer again")
