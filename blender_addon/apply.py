@@ -781,7 +781,12 @@ def rekey(body, scene) -> None:
     # Move the mesh so the part's origin sits on the (edited) pivot; the world shape stays.
     shift = np.array(r.mesh_pivot) - pivot
     if np.abs(shift).max() > 0:
-        part.data.transform(Matrix.Translation(shift.tolist()))
+        if part.mode == "EDIT":  # a panel edit while the part is in Edit Mode: its copy moves
+            bm = bmesh.from_edit_mesh(part.data)
+            bmesh.ops.translate(bm, verts=bm.verts, vec=shift.tolist())
+            bmesh.update_edit_mesh(part.data)
+        else:
+            part.data.transform(Matrix.Translation(shift.tolist()))
         with suspended_updates():
             r.mesh_pivot = pivot
     settings = keyframe_settings(scene)

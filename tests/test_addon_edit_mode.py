@@ -2,6 +2,7 @@
 one of its parts is in Edit Mode (Edit Mode writes its copy of the mesh back on leaving, so a
 Revert there lost the part's faces), and a background Transfer whose prediction arrives while
 the body is in Edit Mode waits for Object Mode and applies only to the mesh it read."""
+import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
@@ -133,3 +134,19 @@ def test_a_mesh_edited_during_the_run_gets_no_result(gated):
     assert "changed while the transfer ran" in run.reports[-1][1]
     assert body.ca2t.role == "NONE" and len(bpy.data.objects) == 1
     assert not [m.name for m in bpy.data.meshes if "ca2t" in m.name]
+
+
+def test_a_pivot_edited_in_the_panel_while_the_part_is_in_edit_mode_keeps_its_shape(files):
+    """The panel's fields are no operators: a pivot typed in while the part is in Edit Mode moves
+    the part's edit copy, so leaving Edit Mode keeps the part where it was at rest."""
+    body = S.transferred_cabinet(files["checkpoint"], files["photo"])
+    part = body.ca2t.part
+    rest = S.part_world_vertices(part, 1)
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o == part)
+    bpy.context.view_layer.objects.active = part
+    assert bpy.ops.object.mode_set(mode="EDIT") == {"FINISHED"}
+    pivot = list(body.ca2t.pivot)
+    body.ca2t.pivot = (pivot[0] + 0.1, pivot[1], pivot[2] - 0.05)
+    assert bpy.ops.object.mode_set(mode="OBJECT") == {"FINISHED"}
+    np.testing.assert_allclose(S.part_world_vertices(part, 1), rest, atol=1e-5)
