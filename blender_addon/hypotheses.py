@@ -43,6 +43,7 @@ def part_words(ids, names=()) -> str:
     return "Parts " + ", ".join(str(i + 1) for i in ids)
 
 
+BOX_TRIANGLES = 65536  # about this many of the mesh's triangles give the parts' boxes for the words
 CENTRE_SHARE = 0.35  # a hinge this near the part's centre (share of its half size) turns it about it
 
 
@@ -91,11 +92,33 @@ def hypothesis_labels(vertices, triangles, face_parts, hypotheses, normalization
     from ca2t_core.geometry.motion import MotionParams
     from ca2t_core.refinement.refine import hypothesis_label
     face_parts = np.asarray(face_parts, dtype=np.int64)
+    vertices, triangles = np.asarray(vertices), np.asarray(triangles)
+    boxes = {}
+    # A strided sample of the triangles places a part well enough for the words (a million-face
+    # mesh is not scanned once per part); a part too small to be in it is looked up in full.
+    sample = np.arange(0, len(face_parts), max(1, len(face_parts) // BOX_TRIANGLES))
+    sample_parts = face_parts[sample]
+
+    def box(p):  # (2, 3) min / max corner of candidate part p, or None; once per part
+        if p not in boxes:
+            index = sample[sample_parts == p]
+            if len(index) < 64:
+                index = np.flatnonzero(face_parts == p)
+            tris = triangles[index]
+            pts = vertices[tris.reshape(-1)] if len(tris) else None
+            boxes[p] = None if pts is None else np.stack([pts.min(0), pts.max(0)])
+        return boxes[p]
+
     texts = []
     for h in hypotheses:
         ids = sorted(int(i) for i in h.get("moving_parts", []))
-        tris = np.asarray(triangles)[np.isin(face_parts, ids)]
-        points = np.asarray(vertices)[tris.reshape(-1)] if len(tris) else np.zeros((0, 3))
+        found = [b for b in (box(p) for p in ids) if b is not None]
+        if found:  # the corners of the moving parts' box: all the words need of them
+            lo, hi = np.min([b[0] for b in found], 0), np.max([b[1] for b in found], 0)
+            points = np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
+                               for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        else:
+            points = np.zeros((0, 3))
         motion = normalization.motion_from_normalized(MotionParams.from_dict(h["motion"])).canonical()
         camera = plan.camera_matrix_world(CameraPose.from_dict(h["pose"]), normalization)
         how = motion_words(points, motion, camera)
