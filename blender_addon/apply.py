@@ -100,12 +100,67 @@ class SourceMesh:
     candidates: np.ndarray | None
     n_polygons: int
     topology: tuple | None = field(default=None, repr=False)
+    body_candidate: int | None = None  # the active mesh's largest loose part, never split off
+    live_modifiers: list = field(default_factory=list)  # not baked: they stay on body and part
+    candidate_names: list = field(default_factory=list)  # per candidate: its object's name, or ""
 
 
-def _bake(obj, depsgraph) -> bpy.types.Mesh:
-    """A new Mesh: ``obj``'s evaluated mesh (modifiers, shape keys) in its object space."""
-    evaluated = obj.evaluated_get(depsgraph)
-    mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+# Modifiers that work the same on the split part as on the whole mesh (no other object, no
+# vertex group, no data of their own): where the render differs from the viewport they stay live.
+LIVE_MODIFIER_TYPES = {"SUBSURF", "BEVEL", "TRIANGULATE", "WEIGHTED_NORMAL", "SMOOTH", "SOLIDIFY",
+                       "DECIMATE", "EDGE_SPLIT", "WIREFRAME", "REMESH", "WELD"}
+
+
+def _renders_differently(mod) -> bool:
+    return mod.show_viewport != mod.show_render or (
+        mod.type == "SUBSURF" and mod.render_levels != mod.levels)
+
+
+def live_modifiers(obj) -> list:
+    """Names of the modifiers at the end of ``obj``'s stack that stay live on the body and on the
+    part (copied) instead of being baked into the split: from the first one that renders
+    differently from the viewport (a Subsurf with another render level, a render-only Bevel) to
+    the end, when all of them are of ``LIVE_MODIFIER_TYPES``; else none (everything is baked
+    and the render shows the viewport's result)."""
+    mods = list(obj.modifiers)
+    start = next((i for i, m in enumerate(mods) if _renders_differently(m)), None)
+    if start is None or any(m.type not in LIVE_MODIFIER_TYPES for m in mods[start:]):
+        return []
+    return [m.name for m in mods[start:]]
+
+
+def copy_modifiers(src, dst, names) -> None:
+    """Add copies of ``src``'s modifiers ``names`` (in order, every setting) to ``dst``."""
+    for name in names:
+        mod = src.modifiers.get(name)
+        if mod is None:
+            continue
+        new = dst.modifiers.new(mod.name, mod.type)
+        for prop in mod.bl_rna.properties:
+            if prop.is_readonly or prop.identifier in ("rna_type", "name", "type"):
+                continue
+            try:
+                setattr(new, prop.identifier, getattr(mod, prop.identifier))
+            except (AttributeError, TypeError, ValueError):
+                pass  # a setting this modifier type does not take here
+
+
+def _bake(obj, depsgraph, live=()) -> bpy.types.Mesh:
+    """A new Mesh: ``obj``'s evaluated mesh (modifiers, shape keys) in its object space, the
+    modifiers ``live`` left out (they stay on the objects)."""
+    shown = [(m, m.show_viewport) for m in obj.modifiers if m.name in live]
+    try:
+        if shown:
+            for mod, _ in shown:
+                mod.show_viewport = False
+            depsgraph.update()
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = bpy.data.meshes.new_from_object(evaluated, preserve_all_data_layers=True, depsgraph=depsgraph)
+    finally:
+        for mod, value in shown:
+            mod.show_viewport = value
+        if shown:
+            depsgraph.update()
     mesh.name = obj.data.name + ".ca2t_baked"
     return mesh
 
@@ -150,12 +205,30 @@ def _alive(datablock) -> bool:
     return True
 
 
+def not_editable(obj) -> str | None:
+    """Why Transfer cannot change ``obj`` (a sentence saying what to do), or None. A linked
+    object, or one whose mesh is linked, is read-only here and is read again from its library
+    on reopening (a part added beside it would double what it shows); a library override keeps
+    its mesh in the library, so the split cannot be stored."""
+    fix = ("make it local first (Object > Relations > Make Local > Selected Objects and Data), "
+           "or transfer in the library's own file")
+    if obj.library is not None:
+        return f"'{obj.name}' is linked from the library '{obj.library.filepath}': {fix}"
+    if obj.override_library is not None:
+        return f"'{obj.name}' is a library override (its mesh stays in the library): {fix}"
+    data = obj.data
+    if data is not None and (data.library is not None or data.override_library is not None):
+        return f"the mesh '{data.name}' of '{obj.name}' comes from a library: {fix}"
+    return None
+
+
 def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> SourceMesh:
     """Bake ``obj``'s evaluated mesh (modifiers, shape keys) and read it as arrays; with
     ``others`` (other selected meshes), copies of all of them joined, one candidate part each."""
     if obj is None or obj.type != "MESH":
         raise InputError("select a mesh object (the object at rest) and make it active")
-    mesh = _bake_joined(context or bpy.context, obj, others, depsgraph) if others else _bake(obj, depsgraph)
+    live = [] if others else live_modifiers(obj)  # joined copies: everything baked
+    mesh = _bake_joined(context or bpy.context, obj, others, depsgraph) if others else _bake(obj, depsgraph, live)
     if len(mesh.polygons) == 0:
         bpy.data.meshes.remove(mesh)
         raise InputError(f"'{obj.name}' has no faces; transfer needs a surface mesh "
@@ -165,17 +238,42 @@ def read_source(obj: bpy.types.Object, depsgraph, others=(), context=None) -> So
     co, corner_vert, _, _, _, loop_total = topology
     vertices = plan.transform_points(world, co.astype(np.float64))
     triangles, tri_polygon = _triangles(mesh, corner_vert, loop_total)
-    candidates = None
+    areas = plan.triangle_areas(vertices, triangles)
+    candidates, body_candidate = None, None
     attr = mesh.attributes.get(CANDIDATE_ATTRIBUTE)
     if attr is not None and attr.domain == "FACE":
         per_polygon = np.empty(len(mesh.polygons), np.int32)
         attr.data.foreach_get("value", per_polygon)
-        candidates = per_polygon[tri_polygon].astype(np.int64)
-        # Make ids contiguous 0..P-1 (objects may have been dropped).
-        _, candidates = np.unique(candidates, return_inverse=True)
         mesh.attributes.remove(attr)
-    return SourceMesh(mesh, world, vertices, triangles, tri_polygon,
-                      plan.triangle_areas(vertices, triangles), candidates, len(mesh.polygons), topology)
+        tri_object = per_polygon[tri_polygon].astype(np.int64)
+        candidates, body_candidate = joined_candidates(vertices, triangles, areas, tri_object)
+        objects = [obj, *others]
+        n_own = int(candidates[tri_object == 0].max()) + 1 if (tri_object == 0).any() else 0
+        names = [""] * n_own + [objects[k].name for k in np.unique(tri_object[tri_object != 0])]
+    else:
+        names = []
+    return SourceMesh(mesh, world, vertices, triangles, tri_polygon, areas, candidates,
+                      len(mesh.polygons), topology, body_candidate=body_candidate, live_modifiers=live,
+                      candidate_names=names)
+
+
+def joined_candidates(vertices, triangles, areas, tri_object) -> tuple:
+    """(candidate part per triangle (T,) int64 ids 0..P-1, the body's candidate) of a mesh joined
+    from the active object (``tri_object`` 0) and the other selected ones (1, 2, ...): the
+    active mesh's own loose parts (``pseudo_parts``, as for a mesh alone; the largest, id 0, is
+    the body) and then one candidate per other object."""
+    from ca2t_core.geometry.pseudo_parts import pseudo_parts
+    tri_object = np.asarray(tri_object, dtype=np.int64)
+    own = tri_object == 0
+    out = np.empty(len(tri_object), np.int64)
+    first = 0
+    body = None
+    if own.any():
+        out[own] = pseudo_parts(vertices, triangles[own], areas=areas[own])
+        first, body = int(out[own].max()) + 1, 0
+    if (~own).any():  # contiguous ids (objects may have been dropped)
+        out[~own] = first + np.unique(tri_object[~own], return_inverse=True)[1].reshape(-1)
+    return out, body
 
 
 def _show_modifiers(body, visibility) -> None:
@@ -208,6 +306,29 @@ def at_rest(objects):
         for body, data, modifiers in reversed(saved):
             body.data = data
             _show_modifiers(body, modifiers)
+
+
+def rest_state(objects) -> tuple:
+    """A fingerprint of what :func:`read_source` reads of ``objects`` at rest: each one's mesh
+    (the original of a result body), its vertex positions and face count, its modifiers and the
+    result it holds. A background transfer compares it when its prediction arrives, so that a
+    mesh edited meanwhile (Edit Mode, another transfer, a revert) never gets a result made for
+    the mesh it was."""
+    import hashlib
+    state = []
+    for obj in objects:
+        r = obj.ca2t
+        mesh = r.original_mesh if r.role == "BODY" and r.original_mesh is not None else obj.data
+        digest = hashlib.blake2b(digest_size=16)
+        if mesh is not None:
+            co = _get(mesh.attributes["position"].data, "vector", len(mesh.vertices), 3, np.float32)
+            digest.update(co.tobytes())
+            digest.update(_get(mesh.polygons, "loop_start", len(mesh.polygons), 1, np.int32).tobytes())
+        part = r.part.as_pointer() if r.part is not None else 0
+        state.append((obj.as_pointer(), mesh.as_pointer() if mesh is not None else 0,
+                      len(mesh.polygons) if mesh is not None else 0, digest.hexdigest(),
+                      tuple((m.name, m.type) for m in obj.modifiers), r.role, part, r.hidden_modifiers))
+    return tuple(state)
 
 
 def hide_merged(body, others) -> None:
@@ -363,6 +484,7 @@ class SplitPlan:
     part_counts: np.ndarray
     shares: np.ndarray
     prediction_json: str
+    names: list = field(default_factory=list)  # per candidate part: its object's name, or ""
 
 
 def plan_split(source: SourceMesh, prediction) -> SplitPlan:
@@ -373,6 +495,14 @@ def plan_split(source: SourceMesh, prediction) -> SplitPlan:
         raise InputError("the prediction does not match the mesh (face count changed); run "
                          "Transfer again")
     moving_parts = plan.select_moving_parts(prediction.moving_parts, prediction.part_probabilities)
+    body = getattr(source, "body_candidate", None)
+    if body is not None and body < len(moving_parts) and moving_parts[body]:
+        # Selected Meshes as Parts: the active mesh is the body, whatever moves.
+        moving_parts[body] = False
+        if not moving_parts.any():
+            prob = np.array(prediction.part_probabilities, dtype=np.float64)
+            prob[body] = -np.inf
+            moving_parts[int(np.argmax(prob))] = True
     tri_moving = plan.moving_triangles(tri_parts, moving_parts)
     selected = plan.polygon_selection(source.tri_polygon, tri_moving, source.tri_area, source.n_polygons)
     if selected.all() or not selected.any():
@@ -381,11 +511,18 @@ def plan_split(source: SourceMesh, prediction) -> SplitPlan:
     motion = prediction.motion.canonical()
     part_vertices = source.vertices[source.triangles[selected[source.tri_polygon]].reshape(-1)]
     poly_parts = plan.polygon_parts(source.tri_polygon, tri_parts, source.tri_area, source.n_polygons)
+    labels = None
+    if getattr(prediction, "hypotheses", None):
+        from .hypotheses import hypothesis_labels
+        labels = hypothesis_labels(source.vertices, source.triangles, tri_parts,
+                                   [h.to_dict() if hasattr(h, "to_dict") else h for h in prediction.hypotheses],
+                                   prediction.normalization, getattr(source, "candidate_names", ()))
     return SplitPlan(selected=selected, motion=motion, pivot=plan.pivot_point(motion, part_vertices),
                      moving_parts=moving_parts,
                      part_counts=np.bincount(poly_parts, minlength=len(moving_parts)),
                      shares=getattr(prediction, "part_movable_share", prediction.part_probabilities),
-                     prediction_json=packed_prediction(prediction, poly_parts, moving_parts))
+                     prediction_json=packed_prediction(prediction, poly_parts, moving_parts, labels),
+                     names=list(getattr(source, "candidate_names", ())))
 
 
 def split_meshes(body, source: SourceMesh, split: SplitPlan):
@@ -405,25 +542,28 @@ def split_meshes(body, source: SourceMesh, split: SplitPlan):
     return part_mesh, body_mesh
 
 
-def swap_body_mesh(body, body_mesh) -> tuple:
+def swap_body_mesh(body, body_mesh, live=()) -> tuple:
     """Step 3: ``body`` shows ``body_mesh``; its original mesh is kept (Revert puts it back) and
-    the modifiers baked into the split are hidden. Returns (original mesh, the hidden modifiers
-    as [name, show_viewport, show_render] lists)."""
+    the modifiers baked into the split are hidden (not those in ``live``, which stay as they
+    are). Returns (original mesh, the hidden modifiers as [name, show_viewport, show_render]
+    lists)."""
     original = body.data
     original.use_fake_user = True
     hidden = []
     for mod in body.modifiers:
-        if mod.show_viewport or mod.show_render:
+        if mod.name not in live and (mod.show_viewport or mod.show_render):
             hidden.append([mod.name, mod.show_viewport, mod.show_render])
             mod.show_viewport = mod.show_render = False
     body.data = body_mesh
     return original, hidden
 
 
-def make_part_objects(body, part_mesh, world: np.ndarray) -> tuple:
-    """Step 4: the part object (its material links copied from the body) and the axis helper,
-    both in the body's collections and parented to it keeping ``world``. Returns (part, arrow)."""
+def make_part_objects(body, part_mesh, world: np.ndarray, live=()) -> tuple:
+    """Step 4: the part object (its material links and the ``live`` modifiers copied from the
+    body) and the axis helper, both in the body's collections and parented to it keeping
+    ``world``. Returns (part, arrow)."""
     part = bpy.data.objects.new(body.name + "_part", part_mesh)
+    copy_modifiers(body, part, live)
     _link_like(part, body)
     for i, slot in enumerate(body.material_slots):
         if slot.link == "OBJECT" and i < len(part.material_slots):
@@ -466,6 +606,7 @@ def store_result(body, part, arrow, original, hidden: list, split: SplitPlan, pr
             item = result.parts.add()
             item.index, item.probability, item.movable_share = i, float(probability), float(share)
             item.moving, item.faces = bool(moving), int(split.part_counts[i])
+            item.name = split.names[i] if i < len(split.names) else ""
         result.prediction_json = split.prediction_json
         for obj, role in ((part, "PART"), (arrow, "ARROW")):
             obj.ca2t.role = role
@@ -509,8 +650,9 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
     known = {"objects": _ids(bpy.data.objects), "actions": _ids(bpy.data.actions), "meshes": _ids(bpy.data.meshes)}
     try:
         part_mesh, body_mesh = split_meshes(body, source, split)
-        original, hidden = swap_body_mesh(body, body_mesh)
-        part, arrow = make_part_objects(body, part_mesh, source.world)
+        live = getattr(source, "live_modifiers", ())
+        original, hidden = swap_body_mesh(body, body_mesh, live)
+        part, arrow = make_part_objects(body, part_mesh, source.world, live)
         store_result(body, part, arrow, original, hidden, split, prediction, image_path)
         rekey(body, context.scene)
         records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
@@ -537,10 +679,10 @@ def pack_prediction(d: dict) -> str:
     return prediction_json.pack(d)
 
 
-def packed_prediction(prediction, poly_parts, split) -> str:
+def packed_prediction(prediction, poly_parts, split, labels=None) -> str:
     """``pack_prediction(prediction_dict(prediction, poly_parts, split))`` without the face lists
-    in between (``prediction_json.packed``)."""
-    return prediction_json.packed(prediction, poly_parts, split)
+    in between (``prediction_json.packed``); ``labels``: one row text per hypothesis."""
+    return prediction_json.packed(prediction, poly_parts, split, labels)
 
 
 def unpack_prediction(text: str) -> dict:
@@ -608,7 +750,12 @@ def rekey(body, scene) -> None:
     # Move the mesh so the part's origin sits on the (edited) pivot; the world shape stays.
     shift = np.array(r.mesh_pivot) - pivot
     if np.abs(shift).max() > 0:
-        part.data.transform(Matrix.Translation(shift.tolist()))
+        if part.mode == "EDIT":  # a panel edit while the part is in Edit Mode: its copy moves
+            bm = bmesh.from_edit_mesh(part.data)
+            bmesh.ops.translate(bm, verts=bm.verts, vec=shift.tolist())
+            bmesh.update_edit_mesh(part.data)
+        else:
+            part.data.transform(Matrix.Translation(shift.tolist()))
         with suspended_updates():
             r.mesh_pivot = pivot
     settings = keyframe_settings(scene)
@@ -649,6 +796,13 @@ def result_body(obj) -> bpy.types.Object | None:
     if obj.ca2t.role in ("PART", "ARROW") and obj.ca2t.body is not None:
         return obj.ca2t.body
     return None
+
+
+def result_objects(body) -> list:
+    """``body`` and the parts and axis arrows of all its joints that still exist, each once."""
+    r = body.ca2t
+    objects = [body, r.part, r.arrow] + [o for j in r.joints for o in (j.part, j.arrow)]
+    return [o for o in dict.fromkeys(objects) if o is not None and _alive(o) and o.name in bpy.data.objects]
 
 
 def revert(body) -> None:
@@ -693,6 +847,128 @@ def revert(body) -> None:
         r.loaded_joint = r.active_joint = 0
 
 
+# ---- Transfer Again: the earlier result set aside until the new one stands ---------------------
+
+
+def _group_values(group) -> dict:
+    """Every writable property of the PropertyGroup ``group``, collections as lists of dicts
+    (arrays copied: Blender's are views of the live values)."""
+    values = {}
+    for prop in group.bl_rna.properties:
+        if prop.identifier == "rna_type":
+            continue
+        value = getattr(group, prop.identifier)
+        if prop.type == "COLLECTION":
+            values[prop.identifier] = [_group_values(item) for item in value]
+        elif not prop.is_readonly:
+            values[prop.identifier] = tuple(value) if getattr(prop, "is_array", False) else value
+    return values
+
+
+def _set_group_values(group, values: dict) -> None:
+    for name, value in values.items():
+        if isinstance(value, list):
+            collection = getattr(group, name)
+            collection.clear()
+            for item in value:
+                _set_group_values(collection.add(), item)
+        else:
+            setattr(group, name, value)
+
+
+@dataclass
+class SetAside:
+    """An earlier result taken off its body by :func:`set_aside`: the fields, the baked mesh
+    and modifier states, and its objects (unlinked from their collections, renamed so the new
+    result takes their names), with what :func:`put_back` needs to restore them."""
+
+    body: bpy.types.Object
+    values: dict
+    data: bpy.types.Mesh
+    modifiers: list
+    fake_user: bool
+    objects: list  # (object, its collections)
+    names: list  # (datablock, its name)
+
+
+def set_aside(body) -> SetAside | None:
+    """Take the result off ``body`` as :func:`revert` does (the original mesh and modifiers
+    shown, the merged objects shown, no result fields), but keep everything it deletes: a
+    failed Transfer Again puts it back with :func:`put_back`, a successful one deletes it with
+    :func:`discard_aside`. None when ``body`` holds no result."""
+    r = body.ca2t
+    if r.role != "BODY":
+        return None
+    aside = SetAside(body, _group_values(r), body.data, [(m.name, m.show_viewport, m.show_render)
+                                                         for m in body.modifiers],
+                     r.original_mesh.use_fake_user if r.original_mesh is not None else False, [], [])
+    for obj in result_objects(body):
+        if obj == body:
+            continue
+        aside.objects.append((obj, list(obj.users_collection)))
+        action = obj.animation_data.action if obj.animation_data else None
+        for block in (obj, obj.data, action):
+            if block is not None:
+                aside.names.append((block, block.name))
+                block.name = block.name[:50] + ".ca2t_aside"
+        for coll in obj.users_collection:
+            coll.objects.unlink(obj)
+    if r.original_mesh is not None and body.data is not None and body.data != r.original_mesh:
+        aside.names.append((body.data, body.data.name))
+        body.data.name = body.data.name[:50] + ".ca2t_aside"
+    with suspended_updates():
+        for name in ("part", "arrow"):
+            setattr(r, name, None)
+        r.joints.clear()
+    aside.data.use_fake_user = True  # kept through revert, which removes a baked mesh nobody uses
+    revert(body)  # the objects are unlinked and not referenced: revert only swaps the mesh back
+    aside.data.use_fake_user = False
+    return aside
+
+
+def put_back(aside: SetAside | None) -> None:
+    """Undo :func:`set_aside`: the earlier result on its body as it was."""
+    if aside is None:
+        return
+    body = aside.body
+    r = body.ca2t
+    with suspended_updates():
+        for obj, collections in aside.objects:
+            for coll in collections:
+                if obj.name not in coll.objects:
+                    coll.objects.link(obj)
+        for block, name in aside.names:
+            block.name = name
+        body.data = aside.data
+        _set_group_values(r, aside.values)
+        if r.original_mesh is not None:
+            r.original_mesh.use_fake_user = aside.fake_user
+        _show_modifiers(body, aside.modifiers)
+        for item in r.merged:  # hidden again, as while the result stood
+            if item.obj is not None and item.obj.name in bpy.context.view_layer.objects:
+                item.obj.hide_set(True)
+                item.obj.hide_render = True
+
+
+def discard_aside(aside: SetAside | None) -> None:
+    """Delete what :func:`set_aside` kept (the new result stands): the objects, their meshes
+    and actions, the earlier baked mesh."""
+    if aside is None:
+        return
+    for obj, _ in aside.objects:
+        if not _alive(obj):
+            continue
+        data = obj.data
+        action = obj.animation_data.action if obj.animation_data else None
+        bpy.data.objects.remove(obj)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+        if action is not None and action.users == 0:
+            bpy.data.actions.remove(action)
+    if _alive(aside.data) and aside.data.users == 0:
+        bpy.data.meshes.remove(aside.data)
+
+
 def resplit(context, body, moving) -> bpy.types.Object:
     """Split again with the candidate parts ``moving`` (P,) bool chosen by the user, keeping the
     (possibly edited) motion; no network run. The stored prediction stays the network's."""
@@ -702,6 +978,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
     r = body.ca2t
     d = unpack_prediction(r.prediction_json)
     motion, image_path = current_motion(body), r.image_path
+    names = [item.name for item in r.parts]
     revert(body)
     source = read_source(body, context.evaluated_depsgraph_get())
     poly_parts = np.full(source.n_polygons, -1, np.int64)
@@ -720,8 +997,9 @@ def resplit(context, body, moving) -> bpy.types.Object:
         moving_parts=np.asarray(moving, bool), face_parts=poly_parts[source.tri_polygon])
     part = apply_prediction(context, body, source, prediction, image_path)
     # Keep the network's prediction on record, with the user's choice of parts.
-    for p, item in zip(d["parts"], r.parts):
+    for p, item, name in zip(d["parts"], r.parts, names):
         p["split"] = bool(item.moving)
+        item.name = name
     with suspended_updates():
         r.prediction_json = pack_prediction(d)
     return part

@@ -21,6 +21,7 @@ from bpy_extras.io_utils import ExportHelper
 from ca2t_core.errors import CA2TError, InputError
 
 from . import apply, export, preferences, records
+from .properties import PATH_OPTIONS
 
 _PREDICTORS: dict = {}
 
@@ -156,7 +157,9 @@ def background_modal(op, context, event, what: str, complete, fail, discard) -> 
     ``discard()`` only drops it."""
     if event.type == "ESC":
         end_in_background(op, context)  # the thread finishes on its own; its result is dropped
-        return fail(InputError(f"{what} cancelled"))
+        discard()
+        op.report({"INFO"}, f"{what} cancelled")  # the user's choice, not an error
+        return {"CANCELLED"}
     if event.type != "TIMER":
         return {"PASS_THROUGH"}
     op._ticks += 1
@@ -170,6 +173,13 @@ def background_modal(op, context, event, what: str, complete, fail, discard) -> 
                              "nothing was changed")
         return {"CANCELLED"}
     if op._thread.is_alive():
+        return {"RUNNING_MODAL"}
+    if "error" not in op._outcome and not objects_in_object_mode([body, *getattr(op, "_others", ())]):
+        # Edit Mode holds its own copy of the mesh and writes it back on leaving: a result
+        # applied now would be half overwritten (a door left twice). It waits for Object Mode.
+        if context.workspace is not None:
+            context.workspace.status_text_set(f"CA2T: the {what} is ready: leave Edit Mode to apply "
+                                              "it (Esc drops it)")
         return {"RUNNING_MODAL"}
     end_in_background(op, context)
     if "error" in op._outcome:
@@ -185,9 +195,10 @@ def background_modal(op, context, event, what: str, complete, fail, discard) -> 
 
 
 def report_failure(op, exc, what: str) -> set:
-    """Report ``exc``: a user error (``CA2TError``, ``ValueError``) with its message, anything
-    else as a bug of CA2T, its traceback in the console. Returns ``{'CANCELLED'}``."""
-    if not isinstance(exc, (CA2TError, ValueError)):
+    """Report ``exc``: a user error (``CA2TError``) with its message, anything else (a
+    ``ValueError`` from inside the predictor included) as a bug of CA2T, its traceback in the
+    console. Returns ``{'CANCELLED'}``."""
+    if not isinstance(exc, CA2TError):
         # the worker thread's exception carries its own traceback
         traceback.print_exception(type(exc), exc, exc.__traceback__)
         exc = f"{what} failed, a bug in CA2T ({type(exc).__name__}: {exc}); the console has the details"
@@ -203,7 +214,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
     bl_label = "Transfer Articulation"
     bl_options = {"REGISTER", "UNDO"}
 
-    image: StringProperty(name="Image", subtype="FILE_PATH",
+    image: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS,
                           description="Reference image; empty uses the one set in the panel")
 
     _thread = None
@@ -221,6 +232,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             cls.poll_message_set("Select the mesh object to animate (the object at rest) and make "
                                  "it active")
             return False
+        problem = apply.not_editable(apply.result_body(obj) or obj)
+        if problem is not None:
+            cls.poll_message_set(problem[0].upper() + problem[1:])
+            return False
         return True
 
     # -- shared steps ---------------------------------------------------------------------------
@@ -231,6 +246,10 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         active, others = _candidate_objects(context)
         if active is None or active.type != "MESH":
             raise InputError("select the mesh object to animate (the object at rest) and make it active")
+        for obj in [active, *others]:  # refused before any work: nothing is read or changed
+            problem = apply.not_editable(obj)
+            if problem is not None:
+                raise InputError(problem)
         path = self.image or context.scene.ca2t.image_path
         image = apply.load_image_array(path)
         if len(active.data.polygons) == 0 and active.ca2t.role != "BODY":
@@ -242,6 +261,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
         with apply.at_rest([active, *others]):
             source = apply.read_source(active, context.evaluated_depsgraph_get(), others, context)
         self._others = others
+        self._read = apply.rest_state([active, *others])
         return active, source, image, path, predictor
 
     @staticmethod
@@ -251,13 +271,29 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
 
     def _finish(self, context, body, source, prediction, path):
         others = [o for o in getattr(self, "_others", ()) if o.name in bpy.data.objects]
+        if not objects_in_object_mode([body, *others]):
+            raise InputError("switch to Object Mode first: the result cannot be applied to a mesh "
+                             "in Edit Mode")
+        if apply.rest_state([body, *others]) != getattr(self, "_read", None):
+            raise InputError(f"'{body.name}' changed while the transfer ran (its mesh, modifiers or "
+                             "result were edited); nothing was changed: run Transfer again")
         split = apply.plan_split(source, prediction)  # refuses a bad prediction before any change
-        for obj in [body, *others]:
-            apply.revert(obj)  # the new result replaces the earlier one only now
-        part = apply.apply_prediction(context, body, source, prediction, path, split=split)
-        apply.hide_merged(body, others)
-        for obj in context.selected_objects:
-            obj.select_set(False)
+        # The new result replaces the earlier one only now, and only when it stands: a failure
+        # on the way puts the earlier one back as it was.
+        aside = []
+        try:
+            for obj in [body, *others]:
+                aside.append(apply.set_aside(obj))
+            part = apply.apply_prediction(context, body, source, prediction, path, split=split)
+            apply.hide_merged(body, others)
+        except BaseException:
+            for earlier in reversed(aside):
+                apply.put_back(earlier)
+            raise
+        for earlier in aside:
+            apply.discard_aside(earlier)
+        # The user's selection stays (the objects the result hid cannot be selected); the part
+        # and the body join it, the body active.
         part.select_set(True)
         context.view_layer.objects.active = body
         body.select_set(True)
@@ -302,7 +338,7 @@ class OBJECT_OT_ca2t_transfer(bpy.types.Operator):
             return self.execute(context)
         try:
             self._state = self._prepare(context, load=False)
-        except (CA2TError, ValueError) as exc:
+        except Exception as exc:  # noqa: BLE001 - reported: a user error, or a bug as a bug
             return self._fail(exc)
         body, source, image, path, key = self._state
         seed, refine = context.scene.ca2t.seed, context.scene.ca2t.refine
@@ -331,13 +367,42 @@ RESULT_NEEDED = ("Make a transferred object active (its body, part or axis arrow
                  "Articulation first")
 
 
+# Why an operator on a result is greyed out outside Object Mode.
+OBJECT_MODE_NEEDED = ("Switch to Object Mode first (Tab): in Edit Mode the mesh being edited would "
+                      "overwrite the result")
+
+
+def objects_in_object_mode(objects) -> bool:
+    """True when none of ``objects`` (and of the result objects of those that hold one) is in
+    Edit Mode or another mode."""
+    result = []
+    for obj in objects:
+        if apply._alive(obj):
+            result.extend(apply.result_objects(apply.result_body(obj) or obj))
+    return all(getattr(o, "mode", "OBJECT") == "OBJECT" for o in result)
+
+
+def in_object_mode(context, body=None) -> bool:
+    """True when the scene is in Object Mode and neither ``body`` nor any of its parts is in
+    another mode. A result changed in Edit Mode would be undone half-way when Edit Mode writes
+    its copy of the mesh back (a reverted body losing the part's faces)."""
+    if context.mode != "OBJECT":
+        return False
+    return body is None or objects_in_object_mode([body])
+
+
 class _ResultOperator:
-    """Operators that act on an existing transfer result (the active object's body)."""
+    """Operators that act on an existing transfer result (the active object's body), in Object
+    Mode only: they swap and split meshes, which Edit Mode would overwrite."""
 
     @classmethod
     def poll(cls, context):
-        if apply.result_body(context.active_object) is None:
+        body = apply.result_body(context.active_object)
+        if body is None:
             cls.poll_message_set(RESULT_NEEDED)
+            return False
+        if not in_object_mode(context, body):
+            cls.poll_message_set(OBJECT_MODE_NEEDED)
             return False
         return True
 
@@ -436,9 +501,9 @@ class OBJECT_OT_ca2t_next_hypothesis(_ResultOperator, bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         context.view_layer.objects.active = body
-        n = len(hypotheses.stored(body)[0])
-        self.report({"INFO"}, f"hypothesis {index + 1} of {n}: {h['motion']['type']} "
-                              f"({h.get('source', '?')}), score {h['score']:.3f}")
+        hyps = hypotheses.stored(body)[0]
+        self.report({"INFO"}, f"hypothesis {hypotheses.ranked(hyps).index(index) + 1} of {len(hyps)}: "
+                              f"{hypotheses.row_label(h)}, {hypotheses.score_text(h)}")
         return {"FINISHED"}
 
 
@@ -526,7 +591,7 @@ class EXPORT_SCENE_OT_ca2t_urdf(_ResultOperator, bpy.types.Operator):
     bl_idname = "export_scene.ca2t_urdf"
     bl_label = "Export URDF"
 
-    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", options=PATH_OPTIONS)
     frame: bpy.props.EnumProperty(
         name="Frame", default="blender",
         items=[("blender", "Blender", "model.urdf in Blender's frame: +Z up, front -Y"),

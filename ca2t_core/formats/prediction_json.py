@@ -89,14 +89,17 @@ def pack(d: dict) -> str:
     return json.dumps(d)
 
 
-def packed(prediction, poly_parts, split) -> str:
+def packed(prediction, poly_parts, split, labels=None) -> str:
     """``pack`` of the prediction with each part's ``faces`` the polygons ``poly_parts``
     (n_polygons,) assigns it and ``split`` (P,) bool (whether the add-on split it off), without
     the per-part face lists in between (a million faces: the lists and their JSON copy took a
-    second). The same text, character for character."""
+    second). The same text, character for character. ``labels``: one row text per hypothesis,
+    stored as its ``label``."""
     d = json.loads(json.dumps(encode(prediction, faces=False)))  # the JSON types, as pack's copy
     for i, part in enumerate(d.get("parts", [])):
         part["split"] = bool(split[i])
+    for h, label in zip(d.get("hypotheses", []) if labels is not None else [], labels or []):
+        h["label"] = label
     if d.get("parts"):
         d["face_parts"] = _packed_ids(np.asarray(poly_parts, dtype=np.int32))
     return json.dumps(d)
