@@ -7,7 +7,7 @@ import pytest
 from ca2t_core.geometry.camera import CameraPose, fit_distance
 from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion, rotation_matrix
 from ca2t_core.geometry.sampling import sample_labeled
-from ca2t_core.refinement.joint_candidates import BodyGrid, joint_candidates, oriented_box
+from ca2t_core.refinement.joint_candidates import BodyGrid, _outside, joint_candidates, oriented_box
 from ca2t_core.refinement.refine import refine
 from ca2t_core.refinement.render_compare import foreground_estimate, render_masks, soft_iou
 from ca2t_core.refinement.snap import snap_motion
@@ -79,6 +79,51 @@ def test_an_inward_swing_penetrates_and_the_outward_one_does_not(cabinet):
     assert grid.penetration(door, inward) > 0.3
     pushed_in = MotionParams(PRISMATIC, [0, 1, 0], [0, 0, 0], 0.3)
     assert grid.penetration(door, pushed_in) > 0.3
+
+
+def _hollow_box(shape, lo, hi):
+    """A bool grid of ``shape`` holding the walls (one cell thick) of the box of cells [lo, hi)."""
+    g = np.zeros(shape, bool)
+    g[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
+    g[lo[0] + 1:hi[0] - 1, lo[1] + 1:hi[1] - 1, lo[2] + 1:hi[2] - 1] = False
+    return g
+
+
+def test_a_closed_shell_encloses_its_inside_and_one_open_cell_lets_the_outside_in():
+    shell = _hollow_box((12, 10, 9), (2, 2, 2), (10, 8, 7))
+    inside = ~_outside(shell) & ~shell
+    assert inside.sum() == 6 * 4 * 3 and inside[3:9, 3:7, 3:6].all()
+    shell[5, 2, 4] = False                      # a hole in the front wall
+    assert not (~_outside(shell) & ~shell).any()
+    diagonal = _hollow_box((12, 10, 9), (2, 2, 2), (10, 8, 7))
+    diagonal[5, 2, 4] = False
+    diagonal[5, 3, 4] = True                   # the hole's inner side closed: corners do not connect
+    assert (~_outside(diagonal) & ~diagonal).sum() == 6 * 4 * 3 - 1
+    # a winding inside, reached from the border only through a long corridor, is all outside
+    maze = np.ones((15, 15, 3), bool)
+    maze[1:14:2, 1:14, 1] = False
+    for k, row in enumerate(range(2, 13, 2)):
+        maze[row, 13 if k % 2 == 0 else 1, 1] = False
+    maze[0, 1, 1] = False                       # the entrance
+    assert not (~_outside(maze) & ~maze).any()
+    maze[0, 1, 1] = True
+    assert (~_outside(maze) & ~maze).sum() == (~maze).sum()
+
+
+def test_the_enclosed_cells_are_those_binary_fill_holes_fills():
+    ndimage = pytest.importorskip("scipy.ndimage")
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        shape = tuple(int(s) for s in rng.integers(1, 30, 3))
+        if k % 2:
+            grid = rng.random(shape) < rng.uniform(0.05, 0.7)
+        else:
+            grid = np.zeros(shape, bool)
+            for _ in range(3):
+                lo = rng.integers(0, np.maximum(np.array(shape) - 2, 1))
+                grid |= _hollow_box(shape, lo, lo + rng.integers(3, 15, 3))
+            grid &= rng.random(shape) > 0.01
+        assert np.array_equal(~_outside(grid), ndimage.binary_fill_holes(grid)), k
 
 
 # ---- snapping --------------------------------------------------------------------------------

@@ -6,5 +6,5 @@ predicted joint onto them (``snap``), render-and-compare of silhouettes and labe
 which puts them together (``refine``). The critic itself is a network and lives in ``model``;
 refinement is handed one and only calls its ``score``.
 
-May import: ``geometry``, ``errors``, ``config``. numpy (and scipy) only, no torch.
+May import: ``geometry``, ``errors``, ``config``. numpy only: no scipy, no torch.
 """

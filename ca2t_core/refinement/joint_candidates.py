@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
+from ..geometry.neighbours import within
 
 __all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "FRAME_ALIGNED_SLACK", "GRID_CELLS", "GRID_PAD",
            "JointCandidate", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT", "PENETRATION_POINTS", "PLANE_BIN",
@@ -121,10 +122,9 @@ class BodyGrid:
             shape = tuple(np.ceil((allp.max(0) + pad - lo) / h).astype(int) + 1)
             self.lo, self.h, self.shape = lo, h, shape
             shell = _dilate(self._occupancy(allp), 1)
-            from scipy.ndimage import binary_fill_holes  # 6-neighbour: not reachable from the border
             if len(_SHELLS) >= 8:
                 _SHELLS.pop(next(iter(_SHELLS)))
-            _SHELLS[key] = (lo, h, shape, binary_fill_holes(shell) & ~shell)
+            _SHELLS[key] = (lo, h, shape, ~_outside(shell) & ~shell)
         self.lo, self.h, self.shape, self.inside = _SHELLS[key]
         self.body = self._occupancy(body) if len(body) else np.zeros(self.shape, bool)
         self.body_points = body
@@ -231,6 +231,39 @@ def _dilate(g: np.ndarray, steps: int) -> np.ndarray:
     return out
 
 
+def _outside(shell: np.ndarray) -> np.ndarray:
+    """(X, Y, Z) bool: the empty cells of a bool grid that the grid's border reaches in steps
+    between 6-neighbours that are both empty; the rest is the shell and what it encloses (what
+    ``scipy.ndimage.binary_fill_holes`` fills, the same cells).
+
+    Reached cells spread along each axis in turn, a whole run of empty cells between two shell
+    cells at once, until a round of the three axes reaches nothing new: a few rounds for a
+    furniture shell, where a cell-by-cell flood takes as many steps as the grid is wide."""
+    free = ~shell
+    reach = np.zeros_like(free)
+    for axis in range(3):
+        for end in (0, -1):
+            face = [slice(None)] * 3
+            face[axis] = end
+            reach[tuple(face)] = free[tuple(face)]
+    runs = []   # per axis: (X, Y, Z) id of each cell's run of empty cells along it, and the id count
+    for axis in range(3):
+        along = np.moveaxis(shell, axis, -1)
+        ids = np.cumsum(along, axis=-1, dtype=np.int64)    # a shell cell starts the next run
+        ids += np.arange(along[..., 0].size, dtype=np.int64).reshape(along.shape[:-1] + (1,)) * (along.shape[-1] + 1)
+        runs.append((np.moveaxis(ids, -1, axis), along[..., 0].size * (along.shape[-1] + 1)))
+    count = int(reach.sum())
+    while True:
+        for ids, n in runs:
+            reached = np.zeros(n, bool)
+            reached[ids[reach]] = True
+            reach = reached[ids] & free
+        new = int(reach.sum())
+        if new == count:
+            return reach
+        count = new
+
+
 @dataclass(frozen=True)
 class JointCandidate:
     """One geometric joint of a part. ``motion``: axis in the direction whose positive magnitude
@@ -333,13 +366,11 @@ def attachment_lines(part_points, body_points, box: PartBox) -> list:
     """Lines along the 3 box axes through the centroid of the part's points within
     :data:`ATTACH_RADIUS` of the body: a lever, a spout or a handle turns about where it meets
     the body, not about its box. Empty when the part touches the body nowhere."""
-    from scipy.spatial import cKDTree
     body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
     if len(body) == 0 or len(part) == 0:
         return []
-    dist, _ = cKDTree(body).query(part, distance_upper_bound=ATTACH_RADIUS)
-    touching = part[np.isfinite(dist)]
+    touching = part[within(part, body, ATTACH_RADIUS)]
     if len(touching) < 3:
         return []
     c = touching.mean(0)
