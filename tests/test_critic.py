@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ca2t_core.data.dataset import load_image
+from ca2t_core.formats.image_io import load_image
 from ca2t_core.geometry.camera import CameraPose
 from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams
 from ca2t_core.model.critic import DEFAULT_CRITIC_WEIGHTS, Critic

@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..formats.image_io import load_image
 from ..geometry.motion import MOTION_TYPES, MotionParams
 from ..geometry.pose_bins import encode_poses
 
 __all__ = ["ImageCache", "MaskCache", "ObjectPoints", "RenderedDataset", "SPLITS", "ViewGroups",
            "camera_matrix_np", "choose", "collate_groups", "label_mask_path", "list_sample_ids",
-           "load_image", "load_split", "motion_type_index", "present_samples", "read_label_mask",
+           "load_split", "motion_type_index", "present_samples", "read_label_mask",
            "split_samples", "training_camera"]
 
 SPLITS = ("i_split", "o_split")
@@ -255,33 +256,6 @@ def camera_matrix_np(angles, fov: float, distance: float) -> np.ndarray:
     view = np.concatenate([r.T, (-r.T @ loc)[:, None]], 1)
     f = 1.0 / np.tan(np.radians(fov) / 2.0)
     return (view * np.array([f, -f, -1.0])[:, None]).astype(np.float32)
-
-
-def load_image(image, resolution: int) -> np.ndarray:
-    """(res, res, 3) uint8 RGB from a path or an (H, W, 3|4) uint8 array, resized (bilinear,
-    antialiased) to ``resolution`` square. Files go through the one image loader
-    (``ca2t_core.formats.image_io``: EXIF orientation, transparency on grey, 16-bit as display values);
-    non-square images are padded to a square around the photo (not cropped), as there."""
-    from PIL import Image
-
-    from ..formats.image_io import composite, read_image, to_square
-    if isinstance(image, (str, os.PathLike)):
-        a = read_image(image)
-    else:
-        a = np.asarray(image)
-        if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 2 or a.shape[1] < 2:
-            raise InputError(f"image array must be (H, W, 3) RGB, got shape {a.shape}")
-        if a.dtype != np.uint8:
-            if np.issubdtype(a.dtype, np.floating) and np.nanmax(a) <= 1.0:
-                a = np.clip(a * 255.0 + 0.5, 0, 255)
-            a = np.clip(a, 0, 255).astype(np.uint8)
-        a = composite(a) if a.shape[2] == 4 else a
-    if a.shape[0] != a.shape[1]:
-        a = to_square(a)
-    im = Image.fromarray(np.ascontiguousarray(a[..., :3]))
-    if im.size != (resolution, resolution):
-        im = im.resize((resolution, resolution), Image.BILINEAR, reducing_gap=None)
-    return np.asarray(im, dtype=np.uint8)
 
 
 class RenderedDataset:

@@ -15,7 +15,8 @@ What it does, and why (each is something a photo from a phone or an editor reall
 - Images under ``MIN_SIDE`` pixels a side are refused: there is nothing to read in them.
 
 Used by the add-on (and so ``ca2t transfer``); ``read_image`` / ``to_square`` are what evaluation and
-dataset code call for files and arrays. numpy and Pillow only.
+dataset code call for files and arrays, ``load_image`` the network's input at its resolution. numpy and
+Pillow only.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["BACKGROUND", "MIN_SIDE", "check_size", "composite", "load_photo", "read_image", "to_square"]
+__all__ = ["BACKGROUND", "MIN_SIDE", "check_size", "composite", "load_image", "load_photo", "read_image", "to_square"]
 
 MIN_SIDE = 32
 BACKGROUND = (128, 128, 128)  # neutral grey: transparent pixels and padding
@@ -106,3 +107,27 @@ def to_square(rgb: np.ndarray, background=BACKGROUND) -> np.ndarray:
 def load_photo(path) -> np.ndarray:
     """(S, S, 3) uint8: ``read_image`` padded to a square with ``to_square``."""
     return to_square(read_image(path))
+
+
+def load_image(image, resolution: int) -> np.ndarray:
+    """(res, res, 3) uint8 RGB from a path or an (H, W, 3|4) uint8 array, resized (bilinear,
+    antialiased) to ``resolution`` square. Files go through :func:`read_image`; non-square images
+    are padded to a square around the photo (not cropped), as :func:`load_photo` does. The network's input."""
+    Image, _ = _pillow()
+    if isinstance(image, (str, os.PathLike)):
+        a = read_image(image)
+    else:
+        a = np.asarray(image)
+        if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 2 or a.shape[1] < 2:
+            raise InputError(f"image array must be (H, W, 3) RGB, got shape {a.shape}")
+        if a.dtype != np.uint8:
+            if np.issubdtype(a.dtype, np.floating) and np.nanmax(a) <= 1.0:
+                a = np.clip(a * 255.0 + 0.5, 0, 255)
+            a = np.clip(a, 0, 255).astype(np.uint8)
+        a = composite(a) if a.shape[2] == 4 else a
+    if a.shape[0] != a.shape[1]:
+        a = to_square(a)
+    im = Image.fromarray(np.ascontiguousarray(a[..., :3]))
+    if im.size != (resolution, resolution):
+        im = im.resize((resolution, resolution), Image.BILINEAR, reducing_gap=None)
+    return np.asarray(im, dtype=np.uint8)

@@ -118,7 +118,7 @@ class HypothesisSampler:
     def photo(self, i: int, window) -> np.ndarray:
         """(3, S, S) ``window`` of image ``i`` (the 128 px network input, kept in memory)."""
         if i not in self._photos:
-            from ..data.dataset import load_image
+            from ..formats.image_io import load_image
             self._photos[i] = load_image(self.data.root / "samples" / f"{self.data.ids[i]}.png", 128)
         return photo_view(self._photos[i], self.size, window)
 

@@ -157,7 +157,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     """
     from tqdm import tqdm
 
-    from ..data.dataset import choose, load_image, read_label_mask
+    from ..data.dataset import choose, read_label_mask
+    from ..formats.image_io import load_image
     from ..geometry.camera import CameraPose, rotation_errors_deg
     from ..geometry.motion import MotionParams
     from .baselines import FreqMot, RandMot

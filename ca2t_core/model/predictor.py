@@ -188,7 +188,7 @@ class Predictor:
         import torch
         import torch.nn.functional as F
 
-        from ..data.dataset import load_image
+        from ..formats.image_io import load_image
         from .network import decode, images_to_tensor
         batch = len(images)
         image_array = np.stack([load_image(image, self.config.resolution) for image in images])
@@ -327,7 +327,7 @@ class Predictor:
         image, else the network's own (``pp.object_mask`` / ``pp.part_mask``) where it has
         them, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
         oracle camera and moving parts of ``ca2t evaluate --oracle`` (see ``refine.refine``)."""
-        from ..data.dataset import load_image
+        from ..formats.image_io import load_image
         from ..refinement.refine import refine as refine_hypotheses
         mode = self.refine_mode if mode is None else refine_mode_of(mode)
         masks_from = "given" if part_mask is not None else "model"
