@@ -8,6 +8,9 @@
     python3 build.py lint             ruff over the project, as the test command runs it
     python3 build.py test-bpy42 [ARGS]  the add-on tests again on Blender 4.2 LTS (bpy==4.2.23,
                                       in .venv-bpy42, which shares .venv's other packages)
+    python3 build.py test-user-blender [ARGS]  the add-on as a user runs it, in .venv-user: bpy,
+                                      numpy, exactly what Install PyTorch installs and pytest;
+                                      none of .venv's packages
     python3 build.py addon [--wheels DIR]   write dist/ca2t_articulation-<version>.zip
     python3 build.py torch-requirements [--wheels DIR]   write blender_addon/torch_requirements.txt,
                                       what the add-on's "Install PyTorch" installs: the torch,
@@ -39,6 +42,11 @@ PY42 = VENV42 / "bin" / "python"
 # or renders datasets, and runs once, on 5.0.
 ADDON_TESTS = ("tests/test_addon*.py", "tests/test_extension*.py", "tests/test_joints.py",
                "tests/test_transfer.py")
+# A user's Blender: bpy and the numpy its Python ships, blender_addon/torch_requirements.txt as
+# Install PyTorch installs it, pytest; a venv of its own (nothing of .venv, no system packages).
+VENV_USER = ROOT / ".venv-user"
+PY_USER = VENV_USER / "bin" / "python"
+USER_TESTS = ("tests/test_user_blender.py",)
 
 
 def _requirements_hash() -> str:
@@ -76,7 +84,7 @@ def setup(force: bool = False) -> None:
     pins = _pins_file()
     _run([PY, "-m", "pip", "install", "-q", "--upgrade", "pip"])
     _run([PY, "-m", "pip", "install", "-c", pins, "torch==2.13.0"])
-    _run([PY, "-m", "pip", "install", "-c", pins, "-e", f"{ROOT}[test]"])
+    _run([PY, "-m", "pip", "install", "-c", pins, "-e", f"{ROOT}[model,blender,test]"])
     STAMP.write_text(_requirements_hash())
 
 
@@ -127,6 +135,41 @@ def test_bpy42(pytest_args: list[str]) -> int:
     files = sorted(f for pattern in ADDON_TESTS for f in glob.glob(str(ROOT / pattern)))
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run([str(PY42), "-m", "pytest", *files, *pytest_args], cwd=ROOT, env=env)
+    return proc.returncode
+
+
+def _pins(group: str) -> dict:
+    """``{name: "name==version"}`` of a pyproject.toml group: ``dependencies`` or an extra's name."""
+    import tomllib
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    reqs = project["dependencies"] if group == "dependencies" else project["optional-dependencies"][group]
+    return {_canonical(re.split(r"[=<>!~\[ ]", r, maxsplit=1)[0]): r for r in reqs}
+
+
+def setup_user_blender() -> None:
+    """Make ``.venv-user`` afresh when its inputs changed: bpy (the ``blender`` extra) with the
+    numpy of the core dependencies (Blender's own Python ships numpy, and bpy's own requirements),
+    then ``TORCH_REQUIREMENTS`` the way the add-on's Install PyTorch installs it (hash-checked,
+    wheels only), then pytest (the ``test`` extra's pin) and nothing else of that extra."""
+    if sys.version_info[:2] != (3, 11):
+        sys.exit(f"CA2T needs Python 3.11 (bpy==5.0.1 is built for it); this is {sys.version.split()[0]}")
+    stamp = VENV_USER / ".ca2t-setup"
+    want = _requirements_hash()
+    if stamp.exists() and stamp.read_text() == want and PY_USER.exists():
+        return
+    print(f"creating {VENV_USER}", flush=True)
+    venv.EnvBuilder(with_pip=True, clear=True).create(VENV_USER)  # clear: no package left from before
+    _run([PY_USER, "-m", "pip", "install", "-q", _pins("blender")["bpy"], _pins("dependencies")["numpy"]])
+    _run([PY_USER, "-m", "pip", "install", "-q", "--require-hashes", "--only-binary=:all:", "-r", TORCH_REQUIREMENTS])
+    _run([PY_USER, "-m", "pip", "install", "-q", _pins("test")["pytest"]])
+    stamp.write_text(want)
+
+
+def test_user_blender(pytest_args: list[str]) -> int:
+    setup_user_blender()
+    _run([PY_USER, "-m", "pip", "list", "--format=freeze"])  # the log says what the run had
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([str(PY_USER), "-m", "pytest", "-rs", *USER_TESTS, *pytest_args], cwd=ROOT, env=env)
     return proc.returncode
 
 
@@ -214,6 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("test", help="set up when needed, lint and run the test suite", add_help=False)
     sub.add_parser("lint", help="ruff over the project (part of test)")
     sub.add_parser("test-bpy42", help="the add-on tests on Blender 4.2 LTS (bpy 4.2)", add_help=False)
+    sub.add_parser("test-user-blender", add_help=False,
+                   help="the add-on in a user's Blender: bpy, numpy, Install PyTorch's packages, pytest")
     p = sub.add_parser("addon", help="build the Blender extension zip into dist/")
     p.add_argument("--wheels", help="folder of wheels to bundle for offline machines")
     p = sub.add_parser("torch-requirements", help="write blender_addon/torch_requirements.txt (pinned, hashed)")
@@ -230,6 +275,8 @@ def main(argv: list[str] | None = None) -> int:
         return lint()
     if args.command == "test-bpy42":
         return test_bpy42(rest)
+    if args.command == "test-user-blender":
+        return test_user_blender(rest)
     if args.command == "addon":
         return addon(args.wheels)
     if args.command == "torch-requirements":

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from .errors import CA2TError, InputError
 
-__all__ = ["CHECKOUT", "COMMANDS", "NUMBER_RULES", "build_parser", "check_numbers", "main"]
+__all__ = ["CHECKOUT", "COMMANDS", "EXTRAS", "NUMBER_RULES", "build_parser", "check_numbers", "main"]
 
 COMMANDS = {
     "generate": ("ca2t_core.data.procedural.command", "write procedural articulated objects"),
@@ -28,6 +28,8 @@ COMMANDS = {
     "transfer": ("ca2t_headless.transfer", "mesh + photo in, animated glTF out (headless add-on path)"),
     "demo": ("ca2t_headless.demo", "run the main job on the bundled example"),
 }
+# Packages of pyproject.toml's extras: a command that needs one missing says which extra brings it.
+EXTRAS = {"torch": "model", "bpy": "blender"}
 # The checkout that holds ca2t_core, ca2t_headless and blender_addon side by side.
 CHECKOUT = Path(__file__).resolve().parent.parent
 
@@ -120,3 +122,11 @@ def _main(args) -> int:
     except KeyboardInterrupt:
         print(f"ca2t {args.command}: interrupted", file=sys.stderr)
         return 130
+    except ModuleNotFoundError as exc:
+        top = (exc.name or "").split(".")[0]
+        if top not in EXTRAS:
+            raise
+        print(f"ca2t {args.command}: error: needs {top}, which this Python lacks: install the "
+              f"{EXTRAS[top]!r} extra (`pip install 'ca2t[{EXTRAS[top]}]'`; `python3 build.py setup` in "
+              "a checkout installs every extra)", file=sys.stderr)
+        return 1
