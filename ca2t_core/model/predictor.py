@@ -197,7 +197,7 @@ class Predictor:
         import torch
         import torch.nn.functional as F
 
-        from ..data.dataset import load_image
+        from ..formats.image_io import load_image
         from .network import decode, images_to_tensor
         batch = len(images)
         image_array = np.stack([load_image(image, self.config.resolution) for image in images])
@@ -341,7 +341,7 @@ class Predictor:
         them, the moving part's from the :attr:`mask_estimator` (drawn at the pose branch's
         camera) where there is one, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
         oracle camera and moving parts of ``ca2t evaluate --oracle`` (see ``refine.refine``)."""
-        from ..data.dataset import load_image
+        from ..formats.image_io import load_image
         from ..refinement.refine import refine as refine_hypotheses
         mode = self.refine_mode if mode is None else refine_mode_of(mode)
         masks_from = "given" if part_mask is not None else "model"
