@@ -5,8 +5,10 @@
                                           [--checkpoint CKPT] [--critic PATH]
 
 Runs ``ca2t evaluate`` once per rung on the same samples (one thread each, ``--jobs`` at once),
-keeps each rung's JSON in RESULTS_DIR, and prints a Markdown table: success@1 / @3 / @10,
-candidate recall, Type, Axis, Part and the samples/s of each rung. The rungs:
+keeps each rung's JSON and its per-sample lines (``<rung>.jsonl``, ``--per-sample``) in
+RESULTS_DIR, and prints a Markdown table: success@1 / @3 / @10, candidate recall, Type, Axis,
+Part, the moving-part mask IoU of the model's mask heads (with the label masks; "-" without
+them) and the samples/s of each rung. The rungs:
 
     network            the network alone (--no-refine)
     render_compare     refinement ranked by the mask score, as before the critic (--critic none)
@@ -14,6 +16,8 @@ candidate recall, Type, Axis, Part and the samples/s of each rung. The rungs:
     critic+camera      ... given the true camera (--oracle camera)
     critic+masks       ... given the renderer's label masks (--oracle masks)
     critic+part        ... given the true moving parts (--oracle part)
+    critic+box         ... the photo greyed outside the true object box (--oracle box)
+    critic+object      ... the photo greyed outside the true object mask (--oracle object)
     critic+camera+masks
     rc+camera+masks    the mask score with the true camera and masks: the rung that needs no
                        training (are the candidates and the search right when their inputs are?)
@@ -36,6 +40,8 @@ RUNGS = {
     "critic+camera": ["--oracle", "camera"],
     "critic+masks": ["--oracle", "masks"],
     "critic+part": ["--oracle", "part"],
+    "critic+box": ["--oracle", "box"],
+    "critic+object": ["--oracle", "object"],
     "critic+camera+masks": ["--oracle", "camera", "--oracle", "masks"],
     "rc+camera+masks": ["--critic", "none", "--oracle", "camera", "--oracle", "masks"],
 }
@@ -51,7 +57,7 @@ def run_rung(name: str, args) -> dict:
             extra += ["--checkpoint", args.checkpoint]
         cmd = [sys.executable, "-m", "ca2t_core", "evaluate", "--data", args.data, "--split", args.split,
                "--max-samples", str(args.max_samples), "--threads", "1", "--no-progress",
-               "--json", str(out), *extra]
+               "--json", str(out), "--per-sample", str(out.with_suffix(".jsonl")), *extra]
         print("+", " ".join(cmd), flush=True)
         proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
                               env=dict(os.environ, PYTHONPATH=str(ROOT)))
@@ -61,14 +67,15 @@ def run_rung(name: str, args) -> dict:
 
 
 def table(results: dict) -> str:
-    head = "| rung | success@1 | @3 | @10 | candidate recall | Type | Axis | Part | n | samples/s |"
-    lines = [head, "|" + "---|" * 10]
+    head = "| rung | success@1 | @3 | @10 | candidate recall | Type | Axis | Part | part-mask IoU | n | samples/s |"
+    lines = [head, "|" + "---|" * 11]
     for name, t in results.items():
         r = t["ca2t"]
+        iou = r.get("part_mask_iou")
         lines.append(f"| {name} | {100 * r['success']:.1f}% | {100 * r['success_top3']:.1f}% | "
                      f"{100 * r['success_top10']:.1f}% | {100 * r['candidate_recall']:.1f}% | "
                      f"{100 * r['type_acc']:.1f}% | {r['axis_err_deg']:.1f} | {100 * r['part_acc']:.1f}% | "
-                     f"{r['n']} | {t['settings']['samples_per_s']} |")
+                     f"{'-' if iou is None else f'{iou:.3f}'} | {r['n']} | {t['settings']['samples_per_s']} |")
     return "\n".join(lines)
 
 

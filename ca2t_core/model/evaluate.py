@@ -3,7 +3,8 @@ samples.
 
     ca2t evaluate --data DIR [--checkpoint CKPT] [--split o_split|i_split|all] --json OUT.json
                   [--grid OUT.png] [--max-samples N] [--image-ablation grey] [--no-refine]
-                  [--refine-mode raw|snap|full] [--batch-size N]
+                  [--refine-mode raw|snap|full] [--batch-size N] [--per-sample FILE.jsonl]
+                  [--oracle camera|masks|part|box|object ...]
 
 Default split: the O-split's val samples (``all``: every sample in DIR). Without
 ``--checkpoint`` the shipped weights are used. Per sample, the candidate parts are the object's
@@ -19,6 +20,19 @@ Seg hides a wrong part: the body is most of the points). ``--image-ablation grey
 every photo by flat grey: a model that reads the image falls to about FreqMot there. The network
 runs on ``--batch-size`` samples at once; refinement (``--refine-mode``, default the
 Predictor's: snap + render-and-compare) runs per sample after it.
+
+``--per-sample FILE.jsonl``: one JSON line per sample (:data:`PER_SAMPLE_KEYS`): its id, object
+and moving link, the true and the predicted type, the first answer's axis error (degrees) and
+hinge-line distance, whether its moving parts are right, the rank (1-10) of the first successful
+hypothesis or null, the first answer's failure reason (``metrics.failure_reason``: "part",
+"type", "axis", "hinge_line" or null) and the IoU of the model's moving-part mask with the label
+mask (null without one). Written once at the end, under a temporary name renamed into place.
+
+The oracle rungs (``--oracle``, repeatable) give refinement, or the photo, a true input: the
+camera, the label masks, the moving parts; ``box``: the photo greyed outside the object's box
+(the sample's ``object_box`` where its JSON has one, else the box of the label mask's object
+pixels), ``object``: greyed outside the label mask's object pixels (what a user's box or cut-out
+of the object is worth; the network, refinement and the critic all see the greyed photo).
 """
 from __future__ import annotations
 
@@ -31,7 +45,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["COLUMNS", "EVAL_SEG_POINTS", "GREY", "HIGHER_IS_BETTER", "METHODS", "ORACLES", "PAPER_ROWS",
-           "SUCCESS_KEYS", "add_arguments", "draw_grid", "evaluate", "format_table", "run", "splat"]
+           "PER_SAMPLE_KEYS", "SUCCESS_KEYS", "add_arguments", "draw_grid", "evaluate", "format_table",
+           "grey_outside", "object_box_keep", "run", "splat", "write_per_sample"]
 
 METHODS = ("ca2t", "randmot", "freqmot")
 EVAL_SEG_POINTS = 1000
@@ -49,8 +64,10 @@ COLUMNS = [("pose_acc30", "Pose", "%"), ("type_acc", "Type", "%"), ("axis_err_de
            ("seg_acc", "Seg", "%"), ("chamfer", "Chamf", ""), ("f1_01", "F1@0.1", "%"), ("n", "n", "")]
 HIGHER_IS_BETTER = {"pose_acc30", "type_acc", "seg_acc", "f1_01", "part_acc"}
 GREY = 128  # the flat image of --image-ablation grey
-ORACLES = ("camera", "masks", "part")
+ORACLES = ("camera", "masks", "part", "box", "object")
 SUCCESS_KEYS = ("success", "success_top3", "success_top10", "candidate_recall")
+PER_SAMPLE_KEYS = ("id", "object", "link", "true_type", "pred_type", "axis_error_deg", "hinge_line_distance",
+                   "parts_right", "success_rank", "failure", "part_mask_iou")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -81,7 +98,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--oracle", action="append", default=[], choices=ORACLES,
                    help="give refinement a true input (repeatable): camera (the true camera, fov and "
                    "distance; no camera search), masks (the renderer's label masks, as --refine-masks "
-                   "labels), part (the true moving parts, the only part set tried)")
+                   "labels), part (the true moving parts, the only part set tried), box (the photo greyed "
+                   "outside the object's box: the sample's object_box, else the label mask's), object "
+                   "(the photo greyed outside the label mask's object pixels)")
+    p.add_argument("--per-sample", default=None, metavar="FILE.jsonl",
+                   help="also write one JSON line per sample: id, object, link, true / predicted type, axis "
+                   "error, hinge-line distance, parts right, rank of the first success, failure reason, "
+                   "part-mask IoU")
     p.add_argument("--critic", default=None, metavar="PATH|none",
                    help="joint-critic weights that rank the hypotheses (default: the shipped ones; "
                    "none: the mask score ranks, as before the critic)")
@@ -108,13 +131,14 @@ def run(args) -> int:
     if args.max_samples is not None and args.max_samples < 1:
         raise InputError(f"--max-samples must be at least 1, not {args.max_samples}")
     mode = "raw" if args.no_refine else (args.refine_mode or predictor.refine_mode)
+    per_sample = [] if args.per_sample else None
     import time
     start = time.perf_counter()
     table, qualitative = evaluate(data, predictor, seed=args.seed, progress=not args.no_progress,
                                   keep=8 if args.grid else 0, grey=args.image_ablation == "grey",
                                   refine=mode, batch_size=args.batch_size, camera_noise=args.camera_noise,
                                   label_masks=args.refine_masks == "labels" or "masks" in args.oracle,
-                                  oracles=tuple(args.oracle))
+                                  oracles=tuple(args.oracle), per_sample=per_sample)
     seconds = time.perf_counter() - start
     table["settings"] = {"refine": mode, "image_ablation": args.image_ablation, "split": args.split,
                          "checkpoint": str(predictor.path), "camera_noise_deg": args.camera_noise,
@@ -125,6 +149,8 @@ def run(args) -> int:
                          "threads": torch.get_num_threads()}
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
+    if per_sample is not None:
+        write_per_sample(per_sample, args.per_sample)
     print(format_table(table, args.split))
     if table["ca2t"].get("object_mask_iou") is not None:
         print(f"2D mask heads (IoU at 64 px with the label masks): object {table['ca2t']['object_mask_iou']:.3f}, "
@@ -139,19 +165,38 @@ def run(args) -> int:
     print(f"{len(data)} samples in {seconds:.1f} s ({len(data) / max(seconds, 1e-9):.1f} samples/s, "
           f"{torch.get_num_threads()} threads, refinement {mode})")
     print(f"metrics: {args.json}")
+    if per_sample is not None:
+        print(f"per sample: {args.per_sample}")
     return 0
+
+
+def write_per_sample(records: list, path) -> None:
+    """``records`` (dicts of :data:`PER_SAMPLE_KEYS`) as JSON lines at ``path``: written under a
+    temporary name in the same folder and renamed into place, so a reader never sees half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w") as f:
+            for rec in records:
+                f.write(json.dumps(rec) + "\n")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 0, grey: bool = False,
              refine: str = "raw", batch_size: int = 32, camera_noise: float = None,
-             label_masks: bool = False, oracles: tuple = ()):
+             label_masks: bool = False, oracles: tuple = (), per_sample: list = None):
     """Score CA2T-Net (``predictor``) and the baselines on every sample of ``data``.
 
     ``grey``: every image replaced by flat grey; ``refine``: the Predictor's refinement mode
     (raw / snap / full); ``camera_noise`` (degrees): the pixel-aligned features read the photo
     with the true camera plus that much angle noise (None: the predicted camera, as in use);
     ``label_masks``: render-and-compare scores against the samples' label masks, not the model's;
-    ``oracles``: "camera" / "part" give refinement the true camera / moving parts.
+    ``oracles``: "camera" / "part" give refinement the true camera / moving parts, "box" /
+    "object" grey the photo outside the true object box / mask (:func:`grey_outside`);
+    ``per_sample``: a list that gets one dict per sample (:data:`PER_SAMPLE_KEYS`).
     Returns ``{method: aggregate row}`` and up to ``keep`` qualitative
     records (evenly spaced samples) for :func:`draw_grid`.
     """
@@ -161,7 +206,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     from ..geometry.camera import CameraPose, rotation_errors_deg
     from ..geometry.motion import MotionParams
     from .baselines import FreqMot, RandMot
-    from .metrics import aggregate, axis_error_deg, is_success, score_sample
+    from .metrics import aggregate, axis_error_deg, failure_reason, is_success, joint_errors, score_sample
     if not predictor.baselines:
         from ..errors import WeightsError
         raise WeightsError(f"{predictor.path} holds no baseline statistics; use a checkpoint written by `ca2t train`")
@@ -187,6 +232,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 obj.part_points[:, choose(rng, obj.part_points.shape[1], k)]
             image = np.full((cfg.resolution, cfg.resolution, 3), GREY, np.uint8) if grey else \
                 load_image(data.root / "samples" / f"{data.ids[i]}.png", cfg.resolution)
+            if "box" in oracles or "object" in oracles:
+                image = _oracle_photo(image, data.root, data.ids[i], data.meta[i], "object" in oracles)
             rngs[i] = rng
             inputs.append((image, obj.shape_points[sp], obj.shape_labels[sp], parts.reshape(-1, 3),
                            np.repeat(np.arange(len(obj.link_names)), parts.shape[1])))
@@ -207,8 +254,9 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
             n_links = len(obj.link_names)
             mean, _, moving = predictor.decide_parts(pp.point_probabilities.reshape(n_links, -1))
             labels = read_label_mask(data.root, data.ids[i]) if (pp.object_mask is not None or label_masks) else None
+            part_iou = None
             if pp.object_mask is not None and labels is not None and not grey:
-                _score_masks(mask_ious, pp, labels)
+                part_iou = _score_masks(mask_ious, pp, labels)["part"]
             hyps = None
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), predictor.refine_settings.points)
@@ -234,6 +282,17 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 answers = [(h.moving_parts, h.motion) for h in hyps] if (name == "ca2t" and hyps) else [(mov, motion)]
                 hits = [is_success(a_mov, data.moving_links[i], a_mot, gt) for a_mov, a_mot in answers[:10]]
                 successes[name].append([any(hits[:1]), any(hits[:3]), any(hits[:10])])
+                if name == "ca2t" and per_sample is not None:
+                    first_mov, first = answers[0]
+                    axis_err, hinge = joint_errors(first, gt)
+                    per_sample.append({
+                        "id": data.ids[i], "object": meta.get("object"), "link": meta.get("link"),
+                        "true_type": gt.type, "pred_type": first.type, "axis_error_deg": round(axis_err, 3),
+                        "hinge_line_distance": None if hinge is None else round(hinge, 4),
+                        "parts_right": bool(np.array_equal(np.asarray(first_mov, bool), data.moving_links[i])),
+                        "success_rank": next((r + 1 for r, h in enumerate(hits) if h), None),
+                        "failure": failure_reason(first_mov, data.moving_links[i], first, gt),
+                        "part_mask_iou": None if part_iou is None else round(part_iou, 4)})
             if i in keep_at:
                 qualitative.append({"image": image, "pose": CameraPose.from_dict(meta["pose"]),
                                     "points": seg_pts, "gt_moving": gt_moving, "gt": gt,
@@ -282,14 +341,63 @@ def _label_masks(labels, root, sid: str):
     return (labels > 0).astype(np.float32), (labels == 2).astype(np.float32)
 
 
-def _score_masks(ious: dict, pp, labels) -> None:
+def _score_masks(ious: dict, pp, labels) -> dict:
     """Append the IoU of the predicted object / moving-part masks with a sample's label mask
-    ``labels`` (0 background, 1 static, 2 moving)."""
+    ``labels`` (0 background, 1 static, 2 moving); returns this sample's {"object", "part"} IoUs."""
     from ..refinement.render_compare import downsample
+    out = {}
     for key, truth, pred in (("object", labels > 0, pp.object_mask), ("part", labels == 2, pp.part_mask)):
         t, q = downsample(truth.astype(np.float32), 64) >= 0.5, downsample(pred, 64) >= 0.5
         union = np.logical_or(t, q).sum()
-        ious[key].append(float(np.logical_and(t, q).sum() / union) if union else 1.0)
+        out[key] = float(np.logical_and(t, q).sum() / union) if union else 1.0
+        ious[key].append(out[key])
+    return out
+
+
+# ---- the photo oracles: the photo greyed outside the true object box or mask ----------------
+def grey_outside(image, keep) -> np.ndarray:
+    """(H, W, 3) uint8 copy of ``image`` with every pixel where ``keep`` (H, W) bool is False set
+    to the flat grey :data:`GREY` (the background image_io composites transparency on)."""
+    out = np.array(image, dtype=np.uint8, copy=True)
+    out[~np.asarray(keep, bool)] = GREY
+    return out
+
+
+def object_box_keep(shape, object_mask=None, box=None, box_resolution=None) -> np.ndarray:
+    """(H, W) bool of ``shape`` (H, W): True inside the object's box. ``box``: [x0, y0, x1, y1]
+    in pixels of a ``box_resolution`` square image (the sample JSON's ``object_box``; pixel
+    edges, x1 and y1 exclusive), scaled to ``shape``; without it the bounding box of the True
+    pixels of ``object_mask`` (H, W) bool. Nothing kept when neither gives a box."""
+    h, w = int(shape[0]), int(shape[1])
+    keep = np.zeros((h, w), bool)
+    if box is not None:
+        s = float(box_resolution or w)
+        x0, y0, x1, y1 = (float(v) for v in box)
+        c0, r0 = int(np.floor(x0 * w / s)), int(np.floor(y0 * h / s))
+        c1, r1 = int(np.ceil(x1 * w / s)), int(np.ceil(y1 * h / s))
+        keep[max(r0, 0):max(r1, 0), max(c0, 0):max(c1, 0)] = True
+        return keep
+    m = np.asarray(object_mask, bool)
+    if m.any():
+        rows, cols = np.flatnonzero(m.any(1)), np.flatnonzero(m.any(0))
+        keep[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1] = True
+    return keep
+
+
+def _oracle_photo(image, root, sid: str, meta: dict, object_mask: bool) -> np.ndarray:
+    """The network input ``image`` (R, R, 3) of sample ``sid`` greyed outside its object's
+    mask (``object_mask``) or box (the JSON's ``object_box``, else the label mask's box)."""
+    from ..data.dataset import label_mask_path, read_label_mask
+    from ..errors import InputError
+    r = image.shape[0]
+    if not object_mask and meta.get("object_box") is not None:
+        return grey_outside(image, object_box_keep(image.shape[:2], box=meta["object_box"],
+                                                   box_resolution=meta.get("resolution") or r))
+    labels = read_label_mask(root, sid, r)
+    if labels is None:
+        raise InputError(f"--oracle {'object' if object_mask else 'box'}: {label_mask_path(root, sid)} is missing "
+                         "(render with --masks)")
+    return grey_outside(image, labels > 0 if object_mask else object_box_keep(image.shape[:2], labels > 0))
 
 
 def _fmt(key: str, v) -> str:

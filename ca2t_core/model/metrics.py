@@ -31,9 +31,10 @@ import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 
-__all__ = ["F1_THRESHOLD", "METRIC_KEYS", "POSE_THRESHOLD_DEG", "RECALL_AXIS_DEG", "RECALL_ORIGIN",
+__all__ = ["F1_THRESHOLD", "FAILURE_REASONS", "METRIC_KEYS", "POSE_THRESHOLD_DEG", "RECALL_AXIS_DEG", "RECALL_ORIGIN",
            "SUCCESS_AXIS_DEG", "SUCCESS_ORIGIN", "SampleResult", "aggregate", "articulate", "axis_error_deg",
-           "canonical_axes", "chamfer_distance", "f1_score", "is_success", "joint_matches", "line_distance",
+           "canonical_axes", "chamfer_distance", "f1_score", "failure_reason", "is_success", "joint_errors",
+           "joint_matches", "line_distance",
            "mag_p_error", "mag_r_error_deg", "nearest_both_ways", "origin_l1", "pose_accuracy",
            "score_sample", "seg_accuracy", "type_accuracy"]
 
@@ -244,6 +245,18 @@ def line_distance(point, origin, axis) -> float:
     return float(np.linalg.norm(d - (d @ a) * a))
 
 
+def joint_errors(pred: MotionParams, gt: MotionParams) -> tuple:
+    """(axis error in degrees, hinge-line distance) of a predicted joint against the true one:
+    the angle between the canonical axes, signed as :func:`joint_matches` reads it (0..180; a
+    magnitude of 0 counts as positive), and the distance (normalized units) from the true origin
+    to the predicted line, None unless both joints are revolute."""
+    pm = pred.magnitude if pred.magnitude != 0 else 1.0
+    gm = gt.magnitude if gt.magnitude != 0 else 1.0
+    axis = float(axis_error_deg([pred.axis], [pm], [gt.axis], [gm])[0])
+    both_revolute = pred.type == REVOLUTE and gt.type == REVOLUTE
+    return axis, (line_distance(gt.origin, pred.origin, pred.axis) if both_revolute else None)
+
+
 def joint_matches(pred: MotionParams, gt: MotionParams, axis_deg: float = SUCCESS_AXIS_DEG,
                   origin: float = SUCCESS_ORIGIN) -> bool:
     """The predicted joint is the true one: same type, canonical axes within ``axis_deg``
@@ -252,15 +265,32 @@ def joint_matches(pred: MotionParams, gt: MotionParams, axis_deg: float = SUCCES
     candidate tested at rest keeps its direction)."""
     if pred.type != gt.type:
         return False
-    pm = pred.magnitude if pred.magnitude != 0 else 1.0
-    gm = gt.magnitude if gt.magnitude != 0 else 1.0
-    if float(axis_error_deg([pred.axis], [pm], [gt.axis], [gm])[0]) > axis_deg:
-        return False
-    return gt.type != REVOLUTE or line_distance(gt.origin, pred.origin, pred.axis) <= origin
+    axis, hinge = joint_errors(pred, gt)
+    return axis <= axis_deg and (hinge is None or hinge <= origin)
+
+
+# The conditions of success in the order they are checked: the first that fails is the reason.
+FAILURE_REASONS = ("part", "type", "axis", "hinge_line")
+
+
+def failure_reason(pred_moving, gt_moving, pred: MotionParams, gt: MotionParams) -> str | None:
+    """Why one answer is not a success, or None when it is: "part" (the set of moving parts,
+    (P,) bool each, is not exactly right), "type", "axis" (over :data:`SUCCESS_AXIS_DEG`) or
+    "hinge_line" (the true origin over :data:`SUCCESS_ORIGIN` from the predicted hinge line),
+    the first of :data:`FAILURE_REASONS` that fails."""
+    if not np.array_equal(np.asarray(pred_moving, bool), np.asarray(gt_moving, bool)):
+        return "part"
+    if pred.type != gt.type:
+        return "type"
+    axis, hinge = joint_errors(pred, gt)
+    if axis > SUCCESS_AXIS_DEG:
+        return "axis"
+    if hinge is not None and hinge > SUCCESS_ORIGIN:
+        return "hinge_line"
+    return None
 
 
 def is_success(pred_moving, gt_moving, pred: MotionParams, gt: MotionParams) -> bool:
     """Success of one answer: the set of moving parts ((P,) bool each) exactly right and
-    :func:`joint_matches` at the success tolerances."""
-    return bool(np.array_equal(np.asarray(pred_moving, bool), np.asarray(gt_moving, bool))) \
-        and joint_matches(pred, gt)
+    :func:`joint_matches` at the success tolerances (:func:`failure_reason` is None)."""
+    return failure_reason(pred_moving, gt_moving, pred, gt) is None
