@@ -173,7 +173,7 @@ class OBJECT_OT_ca2t_snap_edge(_FixOperator, bpy.types.Operator):
         _store(body, context.scene, motion, pivot)
         c = lines[k]
         what = {"edge": "edge", "slab": "panel edge", "centre": "centre line", "attach": "line where it meets the body",
-                "slide": "box axis"}.get(c.kind, c.kind)
+                "frame": "frame edge", "mid": "middle of a side", "slide": "box axis"}.get(c.kind, c.kind)
         note = "" if not c.blocked else " (every line drives it into the body a little)"
         return (f"'{r.part.name}' on {what} {k + 1} of {len(lines)}, axis {_fmt(r.axis)} through "
                 f"{_fmt(r.pivot)}{note}")

@@ -94,3 +94,43 @@ def test_a_spout_turns_about_where_it_meets_the_body():
     spout = cloud([((-0.03, -0.03, 0.2), (0.03, 0.03, 0.4)), ((-0.03, -0.45, 0.37), (0.03, 0.15, 0.43))], rng)
     truth = MotionParams(REVOLUTE, [0, 0, 1], [0.0, 0.0, 0.2], np.radians(40))
     assert kept(spout, body, truth), "no candidate turns the spout about its base"
+
+
+def _door_in_frame(rng, proud, behind=0.04):
+    """A door slab (0.8 x 1.0, 0.04 thick) hung in a frame whose face stands ``proud`` in front
+    of the door's (-Y) and ``behind`` behind its back: jambs and head/sill 0.09 wide, 0.01 clear
+    of the door."""
+    front, back = -0.02 - proud, 0.02 + behind
+    frame = [((-0.5, front, -0.6), (-0.41, back, 0.6)), ((0.41, front, -0.6), (0.5, back, 0.6)),
+             ((-0.41, front, 0.51), (0.41, back, 0.6)), ((-0.41, front, -0.6), (0.41, back, -0.51))]
+    return cloud(frame, rng), cloud([((-0.4, -0.02, -0.5), (0.4, 0.02, 0.5))], rng)
+
+
+def test_a_door_in_a_frame_gets_the_hinge_on_the_frames_edge_outside_its_box():
+    from ca2t_core.refinement.joint_candidates import oriented_box
+    for seed, proud in ((4, 0.05), (5, 0.07), (6, 0.09)):
+        rng = np.random.default_rng(seed)
+        body, door = _door_in_frame(rng, proud)
+        # hinged on the left jamb's front inner edge, opening towards the front (-Y)
+        hinge = np.array([-0.41, -0.02 - proud, 0.0])
+        truth = MotionParams(REVOLUTE, [0, 0, -1], hinge, np.radians(80))
+        box = oriented_box(door)
+        off_box = min(line_distance(hinge, p, d) for p, d, _ in box.edge_lines() if abs(d[2]) > 0.99)
+        assert 0.05 <= off_box <= 0.1, f"the hinge is {off_box:.3f} off the door's box"
+        found = kept(door, body, truth)
+        assert found, f"frame {proud} proud: no unblocked candidate on the hinge"
+        assert {c.kind for c in found} == {"frame"}, "only the frame's edge reaches it"
+    # a frame flush with the door gives no frame lines: the door's own edges serve
+    rng = np.random.default_rng(7)
+    body, door = _door_in_frame(rng, 0.0, 0.0)
+    assert not [c for c in joint_candidates(door, body) if c.kind == "frame"]
+
+
+def test_a_thick_lid_hinged_at_the_middle_of_its_rim_keeps_its_true_candidate():
+    rng = np.random.default_rng(8)
+    body = cloud([((-0.45, -0.45, -0.5), (0.45, 0.45, 0.1))], rng)
+    # a lid 0.24 thick (a dome's box) on the body, hinged at the middle of its left side's height
+    lid = cloud([((-0.45, -0.45, 0.12), (0.45, 0.45, 0.16)), ((-0.3, -0.3, 0.16), (0.3, 0.3, 0.36))], rng)
+    truth = MotionParams(REVOLUTE, [0, -1, 0], [-0.45, 0.0, 0.25], np.radians(70))   # opens upwards
+    found = kept(lid, body, truth)
+    assert found and {c.kind for c in found} == {"mid"}

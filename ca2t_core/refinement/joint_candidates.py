@@ -11,9 +11,12 @@ never passes through the body. This module turns that into a finite list of join
   and the cells next to the body's surface.
 - :func:`joint_candidates`: revolute about each of the box's 12 edge lines, the 4 edges of its main
   face plane (:func:`slab_edge_lines`: a door's own edges when a handle or a lip widens its box),
-  the 3 lines through where it meets the body (:func:`attachment_lines`: levers, spouts) and the
-  3 lines through its centre (dials, knobs), prismatic along each box axis (small parts may be
-  pressed into their housing); every one in both directions,
+  the 3 lines through where it meets the body (:func:`attachment_lines`: levers, spouts), the
+  edges of the frame a panel hangs in (:func:`frame_edge_lines`: a door whose hinge sits on its
+  frame's face, off the door's own box), the 4 edges of a thick part's mid-section
+  (:func:`mid_plane_lines`: a domed lid hinged at its rim) and the 3 lines through its centre
+  (dials, knobs), prismatic along each box axis (small parts may be pressed into their
+  housing); every one in both directions,
   each with the share of the part's points the motion drives into the body (:meth:`BodyGrid.penetration`)
   and, for edges, how much of the edge lies along the body (``contact``).
 
@@ -28,10 +31,11 @@ import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 
-__all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "FRAME_ALIGNED_SLACK", "GRID_CELLS", "GRID_PAD",
-           "JointCandidate", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT", "PENETRATION_POINTS", "PLANE_BIN",
-           "PLANE_MIN_SHARE", "PartBox", "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines",
-           "joint_candidates", "oriented_box", "slab_edge_lines"]
+__all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "EDGE_KINDS", "FRAME_ALIGNED_SLACK", "FRAME_INSET",
+           "FRAME_MIN_POINTS", "FRAME_PROUD", "FRAME_REACH", "GRID_CELLS", "GRID_PAD", "JointCandidate",
+           "MID_PLANE_MIN_HALF", "PANEL_SHARE", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT", "PENETRATION_POINTS",
+           "PLANE_BIN", "PLANE_MIN_SHARE", "PartBox", "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines",
+           "frame_edge_lines", "joint_candidates", "mid_plane_lines", "oriented_box", "slab_edge_lines"]
 
 GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
                              # unit box, coarse enough that a few thousand samples close the shell
@@ -51,6 +55,21 @@ PLANE_MIN_SHARE = 0.2        # the main plane must hold this share of the part's
 ATTACH_RADIUS = 0.03         # part points this close to the body are where the part is attached
 PENETRATION_POINTS = 192     # part points tested (evenly strided), enough for a share of a few percent
 DEFAULT_MAGNITUDE = {REVOLUTE: np.radians(60.0), PRISMATIC: 0.25}  # when the prediction is of the other type
+# A panel (a door, a lid): its thinnest box side is under this share of its next thinnest
+# (joint_options.PANEL_RATIO). Its frame: body points up to FRAME_REACH beyond a side of the panel's
+# box (or FRAME_INSET inside it: a frame the door overlaps), at least FRAME_MIN_POINTS of them; a
+# frame face standing more than FRAME_PROUD in front of (or behind) the panel's face there gives
+# the line along its edge nearest the panel, where an inset door's hinge sits.
+PANEL_SHARE = 0.6
+FRAME_REACH = 0.12
+FRAME_INSET = 0.03
+FRAME_MIN_POINTS = 10
+FRAME_PROUD = 0.02
+# A part thicker than twice this (normalized) also gets the edges of its mid-section: the box's
+# edges are further than this from a hinge at the middle of its side.
+MID_PLANE_MIN_HALF = 0.04
+# Kinds of hinge lines whose contact with the body is measured (``JointCandidate.contact``).
+EDGE_KINDS = ("edge", "slab", "frame", "mid")
 
 
 @dataclass(frozen=True)
@@ -236,7 +255,8 @@ class JointCandidate:
     """One geometric joint of a part. ``motion``: axis in the direction whose positive magnitude
     is tested, origin on the line, magnitude the one tested; ``kind``: "edge", "centre" or
     "slide" ("slab": an edge of the part's main face plane; "attach": a line through where the
-    part meets the body); ``contact``: share of an edge's length along the body (0 for the
+    part meets the body; "frame": an edge of the frame a panel hangs in; "mid": an edge of a
+    thick part's mid-section); ``contact``: share of an edge's length along the body (0 for the
     others); ``penetration``: :meth:`BodyGrid.penetration` of the motion, ``limit`` the share
     above which it is blocked."""
 
@@ -257,7 +277,7 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
     ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
     default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
-    direction (a flat part's coincident edges) are listed once. Returns 52 revolute + 6
+    direction (a flat part's coincident edges) are listed once. Returns 76 revolute + 6
     prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
     """
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
@@ -270,6 +290,8 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     lines += [(box.center.copy(), box.axes[k].copy(), float(box.half[k]), "centre") for k in range(3)]
     lines += [(p, d, hl, "slab") for p, d, hl in slab_edge_lines(part, box)]
     lines += [(p, d, hl, "attach") for p, d, hl in attachment_lines(part, body_points, box)]
+    lines += [(p, d, hl, "frame") for p, d, hl in frame_edge_lines(part, body_points, box)]
+    lines += [(p, d, hl, "mid") for p, d, hl in mid_plane_lines(box)]
     kept = []
     for p, d, hl, kind in lines:
         if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < 0.01
@@ -279,7 +301,7 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     out = []
     for p, d, hl, kind in kept:
         contact = 0.0
-        if kind in ("edge", "slab"):
+        if kind in EDGE_KINDS:
             along = p[None] + np.linspace(-hl, hl, 9)[:, None] * d[None]
             contact = float(grid.lookup(grid.near_body, along).mean())
         for sign in (1.0, -1.0):
@@ -290,6 +312,74 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
         for sign in (1.0, -1.0):
             m = MotionParams(PRISMATIC, sign * box.axes[k], box.center, mags[PRISMATIC])
             out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m), slide_limit))
+    return out
+
+
+def frame_edge_lines(part_points, body_points, box: PartBox) -> list:
+    """Hinge lines on the frame a panel hangs in, as (point, direction, half length) triples.
+
+    For a panel (its thinnest box axis ``k`` under :data:`PANEL_SHARE` of the next), each of the
+    4 sides of its box: the body points beside that side over the panel's length (up to
+    :data:`FRAME_REACH` beyond it, :data:`FRAME_INSET` inside) are its frame; where the frame's
+    face on either side of the panel stands more than :data:`FRAME_PROUD` and at most
+    :data:`FRAME_REACH` beyond the panel's own face at that side, the line along the side
+    through the frame face's edge nearest the panel (an inset door hinged where it meets its
+    frame: its hinge lies off the door's own box, which the box and slab edges cannot reach). A
+    body that goes on past the reach there (a cabinet's side wall behind its door) has no face
+    and gives nothing. At most 8 lines; none for a part that is no panel or whose frame is flush
+    with it."""
+    part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
+    if len(part) < 20 or len(body) < FRAME_MIN_POINTS:
+        return []
+    half = box.half
+    k = int(np.argmin(half))
+    i, j = [a for a in range(3) if a != k]
+    if half[k] >= PANEL_SHARE * min(half[i], half[j]):
+        return []
+    lp = (part - box.center) @ box.axes.T
+    lb = (body - box.center) @ box.axes.T
+    out = []
+    for along, across in ((i, j), (j, i)):
+        for s in (-1.0, 1.0):
+            beyond = s * lb[:, across] - half[across]
+            # (looked for up to twice the reach along k: a body that goes on past the reach, a
+            # cabinet's side wall behind its door, has no face there)
+            frame = (np.abs(lb[:, along]) <= half[along]) & (beyond >= -FRAME_INSET) & (beyond <= FRAME_REACH) \
+                & (np.abs(lb[:, k]) <= half[k] + 2.0 * FRAME_REACH)
+            side = s * lp[:, across] >= half[across] - 2.0 * FRAME_PROUD   # the panel's points at that side
+            if frame.sum() < FRAME_MIN_POINTS or not side.any():
+                continue
+            for t in (-1.0, 1.0):
+                face = float((t * lp[side, k]).max())
+                depth = t * lb[frame, k]
+                front = float(depth.max())
+                if front <= face + FRAME_PROUD or front > face + FRAME_REACH:
+                    continue
+                rim = depth >= front - PLANE_BIN
+                q = np.zeros(3)
+                q[k], q[across] = t * front, s * float((s * lb[frame][rim, across]).min())
+                out.append((box.center + q @ box.axes, box.axes[along].copy(), float(half[along])))
+    return out
+
+
+def mid_plane_lines(box: PartBox) -> list:
+    """The 4 edges of a panel's mid-section across its thinnest axis, as (point, direction, half
+    length) triples, when that axis' half extent exceeds :data:`MID_PLANE_MIN_HALF` (a thick lid,
+    a domed one, hinged at the middle of its rim's height: the box's edges are that half extent
+    away). Empty for thin panels, whose box edges are near every such line already, and for
+    parts that are no panel (thinnest side over :data:`PANEL_SHARE` of the next: a drawer, a
+    knob), which hinge at their box's edges or not at all."""
+    k = int(np.argmin(box.half))
+    others = np.delete(box.half, k)
+    if box.half[k] <= MID_PLANE_MIN_HALF or box.half[k] >= PANEL_SHARE * float(others.min()):
+        return []
+    i, j = [a for a in range(3) if a != k]
+    out = []
+    for along, across in ((i, j), (j, i)):
+        for s in (-1.0, 1.0):
+            out.append((box.center + s * box.half[across] * box.axes[across], box.axes[along].copy(),
+                        float(box.half[along])))
     return out
 
 

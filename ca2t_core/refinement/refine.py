@@ -400,7 +400,8 @@ def critic_rank(critic, image, points, labels, hyps: list,
 
 # ---- what the add-on shows ---------------------------------------------------------------------
 _KIND_LABELS = {"edge": "Hinge at an edge", "slab": "Hinge at the panel's edge", "centre": "Turn about its centre",
-                "attach": "Turn where it meets the body", "slide": "Slide"}
+                "attach": "Turn where it meets the body", "slide": "Slide", "frame": "Hinge at its frame's edge",
+                "mid": "Hinge at the middle of its side"}
 
 
 def hypothesis_label(hypothesis: dict) -> str:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry.motion import REVOLUTE, MotionParams
-from .joint_candidates import JointCandidate
+from .joint_candidates import EDGE_KINDS, JointCandidate
 
 __all__ = ["ANGLE_SCALE_DEG", "CENTRE_COST", "CONTACT_WEIGHT", "FLIP_COST", "ORIGIN_SCALE",
            "SNAP_TOLERANCE_DEG", "SnapResult", "axis_angle_deg", "candidate_cost", "line_distance",
@@ -77,7 +77,7 @@ def candidate_cost(candidate: JointCandidate, predicted: MotionParams, type_prob
     if m.type == REVOLUTE:
         if predicted.type == REVOLUTE:
             cost += origin_weight * line_distance(predicted.origin, m.origin, m.axis) / ORIGIN_SCALE
-        cost += CONTACT_WEIGHT * (1.0 - candidate.contact) if candidate.kind in ("edge", "slab") else CENTRE_COST
+        cost += CONTACT_WEIGHT * (1.0 - candidate.contact) if candidate.kind in EDGE_KINDS else CENTRE_COST
     return cost
 
 
