@@ -1,6 +1,7 @@
 """The geometric candidates cover how real objects move: a sash sliding in its frame, a push
 button pressed into its housing, a door whose box includes its handle, a spout turning where it
-meets the body (``ca2t_core.refinement.joint_candidates``)."""
+meets the body, a door inset in a frame hinged on the frame's face, a thick lid hinged at the
+middle of its rim (``ca2t_core.refinement.joint_candidates``)."""
 import numpy as np
 
 from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams

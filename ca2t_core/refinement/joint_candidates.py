@@ -31,11 +31,12 @@ import numpy as np
 
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 
-__all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "EDGE_KINDS", "FRAME_ALIGNED_SLACK", "FRAME_INSET",
-           "FRAME_MIN_POINTS", "FRAME_PROUD", "FRAME_REACH", "GRID_CELLS", "GRID_PAD", "JointCandidate",
-           "MID_PLANE_MIN_HALF", "PANEL_SHARE", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT", "PENETRATION_POINTS",
-           "PLANE_BIN", "PLANE_MIN_SHARE", "PartBox", "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines",
-           "frame_edge_lines", "joint_candidates", "mid_plane_lines", "oriented_box", "slab_edge_lines"]
+__all__ = ["ATTACH_RADIUS", "BodyGrid", "DEFAULT_MAGNITUDE", "EDGE_KINDS", "EXTRA_LINE_MERGE", "FRAME_ALIGNED_SLACK",
+           "FRAME_INSET", "FRAME_MIN_POINTS", "FRAME_PROUD", "FRAME_REACH", "GRID_CELLS", "GRID_PAD",
+           "JointCandidate", "MID_PLANE_MIN_HALF", "PANEL_SHARE", "PENETRATION_FRACTIONS", "PENETRATION_LIMIT",
+           "PENETRATION_POINTS", "PLANE_BIN", "PLANE_MIN_SHARE", "PartBox", "SLIDE_PENETRATION_LIMIT", "SMALL_PART",
+           "attachment_lines", "frame_edge_lines", "joint_candidates", "mid_plane_lines", "oriented_box",
+           "slab_edge_lines"]
 
 GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
                              # unit box, coarse enough that a few thousand samples close the shell
@@ -68,6 +69,9 @@ FRAME_PROUD = 0.02
 # A part thicker than twice this (normalized) also gets the edges of its mid-section: the box's
 # edges are further than this from a hinge at the middle of its side.
 MID_PLANE_MIN_HALF = 0.04
+# A frame or mid-section line this close to an earlier line of the same direction adds nothing a
+# hinge within the success tolerance (0.05) would need, only work: it is left out.
+EXTRA_LINE_MERGE = 0.03
 # Kinds of hinge lines whose contact with the body is measured (``JointCandidate.contact``).
 EDGE_KINDS = ("edge", "slab", "frame", "mid")
 
@@ -277,7 +281,8 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     ``part_points`` (M, 3), ``body_points`` (B, 3): rest-state samples in the normalized frame.
     ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
     default :data:`DEFAULT_MAGNITUDE`. Lines closer than 0.01 to an earlier one with the same
-    direction (a flat part's coincident edges) are listed once. Returns 76 revolute + 6
+    direction (a flat part's coincident edges) are listed once, frame and mid-section lines
+    closer than :data:`EXTRA_LINE_MERGE` to an earlier one left out. Returns 76 revolute + 6
     prismatic candidates at most, blocked ones included (see :attr:`JointCandidate.blocked`).
     """
     part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
@@ -294,7 +299,8 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     lines += [(p, d, hl, "mid") for p, d, hl in mid_plane_lines(box)]
     kept = []
     for p, d, hl, kind in lines:
-        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < 0.01
+        merge = EXTRA_LINE_MERGE if kind in ("frame", "mid") else 0.01
+        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < merge
                for p2, d2, _, _ in kept):
             continue
         kept.append((p, d, hl, kind))
