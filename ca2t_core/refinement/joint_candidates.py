@@ -11,9 +11,12 @@ never passes through the body. This module turns that into a finite list of join
   and the cells next to the body's surface.
 - :func:`joint_candidates`: revolute about each of the box's 12 edge lines, the 4 edges of its main
   face plane (:func:`slab_edge_lines`: a door's own edges when a handle or a lip widens its box),
-  the 3 lines through where it meets the body (:func:`attachment_lines`: levers, spouts) and the
-  3 lines through its centre (dials, knobs), prismatic along each box axis (small parts may be
-  pressed into their housing); every one in both directions,
+  the 3 lines through where it meets the body (:func:`attachment_lines`: levers, spouts), the
+  edges of the frame a panel hangs in (:func:`frame_edge_lines`: a door whose hinge sits on its
+  frame's face, off the door's own box), the 4 edges of a thick part's mid-section
+  (:func:`mid_plane_lines`: a domed lid hinged at its rim) and the 3 lines through its centre
+  (dials, knobs), prismatic along each box axis (small parts may be pressed into their
+  housing); every one in both directions,
   each with the share of the part's points the motion drives into the body (:meth:`BodyGrid.penetration`)
   and, for edges, how much of the edge lies along the body (``contact``).
 
@@ -31,10 +34,12 @@ import numpy as np
 from ..geometry.motion import PRISMATIC, REVOLUTE, MotionParams, apply_motion
 from ..geometry.neighbours import within
 
-__all__ = ["ATTACH_RADIUS", "BodyGrid", "CandidateSettings", "DEFAULT_CANDIDATES", "DEFAULT_MAGNITUDE",
-           "FRAME_ALIGNED_SLACK", "GRID_CELLS", "GRID_PAD", "JointCandidate", "PENETRATION_FRACTIONS",
+__all__ = ["ATTACH_RADIUS", "BodyGrid", "CandidateSettings", "DEFAULT_CANDIDATES", "DEFAULT_MAGNITUDE", "EDGE_KINDS",
+           "EXTRA_LINE_MERGE", "FRAME_ALIGNED_SLACK", "FRAME_INSET", "FRAME_MIN_POINTS", "FRAME_PROUD", "FRAME_REACH",
+           "GRID_CELLS", "GRID_PAD", "JointCandidate", "MID_PLANE_MIN_HALF", "PANEL_SHARE", "PENETRATION_FRACTIONS",
            "PENETRATION_LIMIT", "PENETRATION_POINTS", "PLANE_BIN", "PLANE_MIN_SHARE", "PartBox", "SAME_LINE",
-           "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines", "joint_candidates", "oriented_box",
+           "SLIDE_PENETRATION_LIMIT", "SMALL_PART", "attachment_lines", "frame_edge_lines", "joint_candidates",
+           "mid_plane_lines", "oriented_box",
            "slab_edge_lines"]
 
 GRID_CELLS = 28              # cells along the grid's longest side (object + margin): about 0.08 in the
@@ -56,6 +61,24 @@ ATTACH_RADIUS = 0.03         # part points this close to the body are where the 
 PENETRATION_POINTS = 192     # part points tested (evenly strided), enough for a share of a few percent
 DEFAULT_MAGNITUDE = {REVOLUTE: np.radians(60.0), PRISMATIC: 0.25}  # when the prediction is of the other type
 SAME_LINE = 0.01             # lines of one direction closer than this (normalized units) are listed once
+# A panel (a door, a lid): its thinnest box side is under this share of its next thinnest
+# (joint_options.PANEL_RATIO). Its frame: body points up to FRAME_REACH beyond a side of the panel's
+# box (or FRAME_INSET inside it: a frame the door overlaps), at least FRAME_MIN_POINTS of them; a
+# frame face standing more than FRAME_PROUD in front of (or behind) the panel's face there gives
+# the line along its edge nearest the panel, where an inset door's hinge sits.
+PANEL_SHARE = 0.6
+FRAME_REACH = 0.12
+FRAME_INSET = 0.03
+FRAME_MIN_POINTS = 10
+FRAME_PROUD = 0.02
+# A part thicker than twice this (normalized) also gets the edges of its mid-section: the box's
+# edges are further than this from a hinge at the middle of its side.
+MID_PLANE_MIN_HALF = 0.04
+# A frame or mid-section line this close to an earlier line of the same direction adds nothing a
+# hinge within the success tolerance (0.05) would need, only work: it is left out.
+EXTRA_LINE_MERGE = 0.03
+# Kinds of hinge lines whose contact with the body is measured (``JointCandidate.contact``).
+EDGE_KINDS = ("edge", "slab", "frame", "mid")
 
 
 @dataclass(frozen=True)
@@ -65,7 +88,9 @@ class CandidateSettings:
     the penetration test (``penetration_fractions``, ``penetration_points``, ``penetration_limit``,
     ``slide_penetration_limit``, ``small_part``), the slab and attachment lines (``plane_bin``,
     ``plane_min_share``, ``attach_radius``), the magnitudes tested for the type the prediction is
-    not (``default_revolute`` radians, ``default_prismatic`` normalized units) and ``same_line``."""
+    not (``default_revolute`` radians, ``default_prismatic`` normalized units), ``same_line``, and the
+    frame and mid-section lines (``panel_share``, ``frame_reach``, ``frame_inset``,
+    ``frame_min_points``, ``frame_proud``, ``mid_plane_min_half``, ``extra_line_merge``)."""
 
     grid_cells: int = GRID_CELLS
     grid_pad: float = GRID_PAD
@@ -81,6 +106,13 @@ class CandidateSettings:
     default_revolute: float = float(DEFAULT_MAGNITUDE[REVOLUTE])
     default_prismatic: float = float(DEFAULT_MAGNITUDE[PRISMATIC])
     same_line: float = SAME_LINE
+    panel_share: float = PANEL_SHARE
+    frame_reach: float = FRAME_REACH
+    frame_inset: float = FRAME_INSET
+    frame_min_points: int = FRAME_MIN_POINTS
+    frame_proud: float = FRAME_PROUD
+    mid_plane_min_half: float = MID_PLANE_MIN_HALF
+    extra_line_merge: float = EXTRA_LINE_MERGE
 
 
 DEFAULT_CANDIDATES = CandidateSettings()
@@ -301,7 +333,8 @@ class JointCandidate:
     """One geometric joint of a part. ``motion``: axis in the direction whose positive magnitude
     is tested, origin on the line, magnitude the one tested; ``kind``: "edge", "centre" or
     "slide" ("slab": an edge of the part's main face plane; "attach": a line through where the
-    part meets the body); ``contact``: share of an edge's length along the body (0 for the
+    part meets the body; "frame": an edge of the frame a panel hangs in; "mid": an edge of a
+    thick part's mid-section); ``contact``: share of an edge's length along the body (0 for the
     others); ``penetration``: :meth:`BodyGrid.penetration` of the motion, ``limit`` the share
     above which it is blocked."""
 
@@ -324,7 +357,8 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     ``magnitudes``: {type: magnitude} tested per type (radians, normalized units; positive),
     default ``settings.default_revolute`` / ``default_prismatic``. Lines closer than
     ``settings.same_line`` to an earlier one with the same direction (a flat part's coincident
-    edges) are listed once. Returns 52 revolute + 6 prismatic candidates at most, blocked ones
+    edges) are listed once, frame and mid-section lines closer than ``settings.extra_line_merge``
+    to an earlier one left out. Returns 76 revolute + 6 prismatic candidates at most, blocked ones
     included (see :attr:`JointCandidate.blocked`). ``settings``: :class:`CandidateSettings` (a
     given ``grid`` keeps its own cells and pad).
     """
@@ -339,16 +373,19 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
     lines += [(p, d, hl, "slab") for p, d, hl in slab_edge_lines(part, box, settings.plane_bin,
                                                                  settings.plane_min_share)]
     lines += [(p, d, hl, "attach") for p, d, hl in attachment_lines(part, body_points, box, settings.attach_radius)]
+    lines += [(p, d, hl, "frame") for p, d, hl in frame_edge_lines(part, body_points, box, settings)]
+    lines += [(p, d, hl, "mid") for p, d, hl in mid_plane_lines(box, settings)]
     kept = []
     for p, d, hl, kind in lines:
-        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < settings.same_line
+        merge = settings.extra_line_merge if kind in ("frame", "mid") else settings.same_line
+        if any(abs(abs(d @ d2) - 1.0) < 1e-9 and np.linalg.norm(np.cross(p - p2, d)) < merge
                for p2, d2, _, _ in kept):
             continue
         kept.append((p, d, hl, kind))
     out = []
     for p, d, hl, kind in kept:
         contact = 0.0
-        if kind in ("edge", "slab"):
+        if kind in EDGE_KINDS:
             along = p[None] + np.linspace(-hl, hl, 9)[:, None] * d[None]
             contact = float(grid.lookup(grid.near_body, along).mean())
         for sign in (1.0, -1.0):
@@ -361,6 +398,74 @@ def joint_candidates(part_points, body_points, magnitudes=None, grid: BodyGrid =
             m = MotionParams(PRISMATIC, sign * box.axes[k], box.center, mags[PRISMATIC])
             out.append(JointCandidate(m, "slide", 0.0, grid.penetration(tested, m, settings.penetration_fractions),
                                       slide_limit))
+    return out
+
+
+def frame_edge_lines(part_points, body_points, box: PartBox, settings: CandidateSettings = DEFAULT_CANDIDATES) -> list:
+    """Hinge lines on the frame a panel hangs in, as (point, direction, half length) triples.
+
+    For a panel (its thinnest box axis ``k`` under :data:`PANEL_SHARE` of the next), each of the
+    4 sides of its box: the body points beside that side over the panel's length (up to
+    :data:`FRAME_REACH` beyond it, :data:`FRAME_INSET` inside) are its frame; where the frame's
+    face on either side of the panel stands more than :data:`FRAME_PROUD` and at most
+    :data:`FRAME_REACH` beyond the panel's own face at that side, the line along the side
+    through the frame face's edge nearest the panel (an inset door hinged where it meets its
+    frame: its hinge lies off the door's own box, which the box and slab edges cannot reach). A
+    body that goes on past the reach there (a cabinet's side wall behind its door) has no face
+    and gives nothing. At most 8 lines; none for a part that is no panel or whose frame is flush
+    with it."""
+    part = np.asarray(part_points, dtype=np.float64).reshape(-1, 3)
+    body = np.asarray(body_points, dtype=np.float64).reshape(-1, 3)
+    if len(part) < 20 or len(body) < settings.frame_min_points:
+        return []
+    half = box.half
+    k = int(np.argmin(half))
+    i, j = [a for a in range(3) if a != k]
+    if half[k] >= settings.panel_share * min(half[i], half[j]):
+        return []
+    lp = (part - box.center) @ box.axes.T
+    lb = (body - box.center) @ box.axes.T
+    out = []
+    for along, across in ((i, j), (j, i)):
+        for s in (-1.0, 1.0):
+            beyond = s * lb[:, across] - half[across]
+            # (looked for up to twice the reach along k: a body that goes on past the reach, a
+            # cabinet's side wall behind its door, has no face there)
+            frame = (np.abs(lb[:, along]) <= half[along]) & (beyond >= -settings.frame_inset) \
+                & (beyond <= settings.frame_reach) & (np.abs(lb[:, k]) <= half[k] + 2.0 * settings.frame_reach)
+            side = s * lp[:, across] >= half[across] - 2.0 * settings.frame_proud   # the panel's points at that side
+            if frame.sum() < settings.frame_min_points or not side.any():
+                continue
+            for t in (-1.0, 1.0):
+                face = float((t * lp[side, k]).max())
+                depth = t * lb[frame, k]
+                front = float(depth.max())
+                if front <= face + settings.frame_proud or front > face + settings.frame_reach:
+                    continue
+                rim = depth >= front - settings.plane_bin
+                q = np.zeros(3)
+                q[k], q[across] = t * front, s * float((s * lb[frame][rim, across]).min())
+                out.append((box.center + q @ box.axes, box.axes[along].copy(), float(half[along])))
+    return out
+
+
+def mid_plane_lines(box: PartBox, settings: CandidateSettings = DEFAULT_CANDIDATES) -> list:
+    """The 4 edges of a panel's mid-section across its thinnest axis, as (point, direction, half
+    length) triples, when that axis' half extent exceeds :data:`MID_PLANE_MIN_HALF` (a thick lid,
+    a domed one, hinged at the middle of its rim's height: the box's edges are that half extent
+    away). Empty for thin panels, whose box edges are near every such line already, and for
+    parts that are no panel (thinnest side over :data:`PANEL_SHARE` of the next: a drawer, a
+    knob), which hinge at their box's edges or not at all."""
+    k = int(np.argmin(box.half))
+    others = np.delete(box.half, k)
+    if box.half[k] <= settings.mid_plane_min_half or box.half[k] >= settings.panel_share * float(others.min()):
+        return []
+    i, j = [a for a in range(3) if a != k]
+    out = []
+    for along, across in ((i, j), (j, i)):
+        for s in (-1.0, 1.0):
+            out.append((box.center + s * box.half[across] * box.axes[across], box.axes[along].copy(),
+                        float(box.half[along])))
     return out
 
 
