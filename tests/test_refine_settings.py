@@ -33,3 +33,32 @@ def test_the_penetration_limit_of_the_settings_decides_what_is_blocked():
     loose = joint_candidates(door, body, settings=CandidateSettings(penetration_limit=1.0,
                                                                     slide_penetration_limit=1.0))
     assert not any(c.blocked for c in loose)
+
+
+def test_the_estimators_masks_have_tuning_values_of_their_own():
+    from ca2t_core.refinement.refine import ByMasks
+    unset = ByMasks(silhouette=1.0, model=2.0, given=3.0)
+    assert unset.of("estimator") == 2.0           # until chosen, the model's value
+    assert ByMasks(1.0, 2.0, 3.0, estimator=4.0).of("estimator") == 4.0
+    chosen = RefineSettings(prior_weight=ByMasks(0.03, 0.03, 0.005, estimator=0.01))
+    assert RefineSettings.from_dict(chosen.to_dict()) == chosen
+    try:
+        unset.of("other")
+    except ValueError as exc:
+        assert "estimator" in str(exc)
+    else:
+        raise AssertionError("an unknown kind of mask was accepted")
+
+
+def test_evaluate_reads_refine_settings_from_a_file_and_refuses_a_bad_one(tmp_path):
+    import json
+
+    from ca2t_core.cli import main
+
+    from synthetic_data import make_dataset
+    data = make_dataset(tmp_path / "data", n_objects=3, views=2, resolution=48)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"no_such_value": 1}))
+    assert main(["evaluate", "--data", str(data), "--json", str(tmp_path / "e.json"), "--refine-settings",
+                 str(bad), "--no-progress"]) != 0
+    assert not (tmp_path / "e.json").exists()

@@ -108,6 +108,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mask-estimator", default=None, metavar="PATH|none",
                    help="moving-part mask estimator weights that refinement scores against (default: the "
                    "shipped ones where installed; none: the network's own mask head)")
+    p.add_argument("--refine-settings", default=None, metavar="JSON",
+                   help="refinement's tuning values from this file (RefineSettings.to_dict's keys; a key left "
+                   "out keeps its default), e.g. a sweep's candidate")
     p.add_argument("--critic", default=None, metavar="PATH|none",
                    help="joint-critic weights that rank the hypotheses (default: the shipped ones; "
                    "none: the mask score ranks, as before the critic)")
@@ -119,17 +122,25 @@ def run(args) -> int:
     import torch
 
     from ..data.dataset import RenderedDataset, present_samples
+    from ..errors import InputError
+    from ..refinement.refine import DEFAULT_SETTINGS, RefineSettings
     from .predictor import Predictor
     ids, missing = present_samples(args.data, args.split, "val", "ca2t evaluate")
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     critic = False if (args.critic or "").lower() == "none" else args.critic
     estimator = False if (args.mask_estimator or "").lower() == "none" else args.mask_estimator
-    predictor = Predictor(args.checkpoint, device=args.device, critic=critic, mask_estimator=estimator)
+    settings = DEFAULT_SETTINGS
+    if args.refine_settings:
+        try:
+            settings = RefineSettings.from_dict(json.loads(Path(args.refine_settings).read_text()))
+        except (OSError, ValueError, TypeError) as exc:
+            raise InputError(f"--refine-settings {args.refine_settings}: not refinement settings ({exc})") from None
+    predictor = Predictor(args.checkpoint, device=args.device, critic=critic, mask_estimator=estimator,
+                          refine_settings=settings)
     if args.max_samples and len(ids) > args.max_samples:
         ids = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, args.max_samples).round().astype(int)]
     # Images go through the Predictor's own loading (the path a user's photo takes): no cache.
     data = RenderedDataset(args.data, predictor.config, ids, images=False)
-    from ..errors import InputError
     if args.batch_size < 1:
         raise InputError(f"--batch-size must be at least 1, not {args.batch_size}")
     if args.max_samples is not None and args.max_samples < 1:

@@ -350,7 +350,7 @@ class Predictor:
         img = load_image(image, self.config.resolution) if mode == "full" else None
         if mode == "full" and masks_from == "model" and self.mask_estimator is not None:
             maps = self.mask_estimator.estimate(img, points, labels, self.pose_of(pp.angles))
-            part_mask = maps.channel("moving")
+            part_mask, masks_from = maps.channel("moving"), "estimator"
         hyps = refine_hypotheses(points, labels, part_probabilities, moving, pp.motion, pp.type_probability,
                                  self.pose_of(pp.angles), img, object_mask, part_mask, mode, masks_from,
                                  critic=self.critic if mode == "full" else None, true_pose=true_pose,

@@ -52,6 +52,7 @@ __all__ = ["MODES", "ByMasks", "Hypothesis", "RefineSettings", "critic_rank", "h
            "hypothesis_score_text", "refine"]
 
 MODES = ("raw", "snap", "full")
+MASK_KINDS = ("silhouette", "model", "given", "estimator")
 # The figures quoted below are success@1 of `ca2t evaluate --data DIR --split all` with the
 # shipped network weights (ca2t_core/weights/ca2t_net.pt), on the rendered sets the README's
 # "Choosing the joint" names (held-out objects of generator seed 424242; O-split val images of
@@ -61,15 +62,20 @@ MODES = ("raw", "snap", "full")
 @dataclass(frozen=True)
 class ByMasks:
     """One tuning value per kind of target mask: the photo's silhouette estimate alone, the
-    model's own mask heads, or masks given from outside (a user's, or the truth on an oracle rung)."""
+    model's own mask heads, masks given from outside (a user's, or the truth on an oracle rung),
+    or the moving-part mask estimator's (``model.part_mask``; None: the model's value, until
+    values of its own are chosen)."""
 
     silhouette: float
     model: float
     given: float
+    estimator: float = None
 
     def of(self, masks: str) -> float:
-        if masks not in ("silhouette", "model", "given"):
-            raise ValueError(f"masks must be 'silhouette', 'model' or 'given', not {masks!r}")
+        if masks not in MASK_KINDS:
+            raise ValueError(f"masks must be one of {MASK_KINDS}, not {masks!r}")
+        if masks == "estimator" and self.estimator is None:
+            return self.model
         return getattr(self, masks)
 
 
@@ -259,7 +265,8 @@ def refine(points, labels, part_probabilities, moving, motion: MotionParams, typ
     (N,); ``part_probabilities`` (P,), ``moving`` (P,) bool: the network's part decision;
     ``motion`` its joint (canonical), ``type_probability`` P(its type); ``pose`` its camera;
     ``image`` (H, W, 3) uint8 the network input, ``object_mask`` / ``part_mask`` (H, W) float
-    maps where the model predicts them; ``masks_from``: "model" when they are the model's own
+    maps where the model predicts them; ``masks_from``: "estimator" when the part mask is the mask
+    estimator's, "model" when they are the model's own
     heads' (then a magnitude needs ``settings.magnitude_gain.model``), "given" otherwise.
     ``critic``: a ``model.critic.Critic`` that ranks the hypotheses of mode "full" against the
     photo (None: the mask score ranks them). The oracle rungs of ``ca2t evaluate``:
