@@ -73,7 +73,8 @@ def load_predictor(args):
     """The Predictor the add-on would load for these options (once, for a batch)."""
     from ca2t_core.model.predictor import Predictor
     if args.checkpoint and not os.path.isfile(str(args.checkpoint)):
-        raise InputError(f"checkpoint {args.checkpoint} does not exist; pass a file written by `ca2t train`")
+        where = "is a folder" if os.path.isdir(str(args.checkpoint)) else "does not exist"
+        raise InputError(f"checkpoint {args.checkpoint} {where}; pass a file written by `ca2t train`")
     return Predictor(checkpoint=args.checkpoint or None, device=args.device,
                      points_per_part=args.points_per_part or None, threshold=args.threshold)
 
@@ -211,10 +212,13 @@ def check_settings(points_per_part=0, threshold=0.5, frames=(1, 48), amount=1.0,
 
 
 def check_mesh(mesh, up="auto") -> None:
-    """The mesh file exists, has a format Blender imports here, and (OBJ) holds no NaN vertex or
-    dangling face index."""
+    """The mesh file exists, has a format Blender imports here, holds no NaN or infinite vertex
+    (every format: ``formats.mesh_files``) and (OBJ) no dangling face index."""
     path = str(mesh)
     suffix = Path(path).suffix.lower()
+    if os.path.isdir(path):
+        raise InputError(f"mesh file {path} is a folder; pass the object's rest-state mesh file "
+                         f"({', '.join(MESH_SUFFIXES)})")
     if not os.path.isfile(path):
         raise InputError(f"mesh file {path} does not exist; pass the object's rest-state mesh "
                          f"({', '.join(MESH_SUFFIXES)})")
@@ -222,9 +226,8 @@ def check_mesh(mesh, up="auto") -> None:
         raise InputError(f"{path}: unsupported mesh format {suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
     if suffix in (".glb", ".gltf") and up == "z":
         raise InputError("--up z: glTF files are +Y up by the format's definition; leave --up out")
-    if suffix == ".obj":
-        from ca2t_core.formats.objfile import check_obj_numbers
-        check_obj_numbers(path)
+    from ca2t_core.formats.mesh_files import check_mesh_numbers
+    check_mesh_numbers(path)
 
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
@@ -232,7 +235,7 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
              predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
-    Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
+    Every input and output is checked before any work (see ``ca2t_core.outputs.OutputPlan``); the files are
     written under temporary names and renamed into place at the end, so a failure leaves none
     of them. Returns a summary: ``body`` / ``part`` object names, ``part_faces``, ``motion``
     (world, as in the JSON), ``prediction`` (the JSON dict) and ``written`` (paths). The scene
@@ -253,15 +256,19 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     check_settings(points_per_part, threshold, frames, amount, up)
     check_mesh(mesh, up)
     for image in images:
+        if os.path.isdir(str(image)):
+            raise InputError(f"image {image} is a folder; pass the photo file of the object with its part moved")
         if not os.path.isfile(str(image)):
             raise InputError(f"image {image} does not exist; pass the photo of the object with its part moved")
     if checkpoint and not os.path.isfile(str(checkpoint)):
-        raise InputError(f"checkpoint {checkpoint} does not exist; pass a file written by `ca2t train`")
+        where = "is a folder" if os.path.isdir(str(checkpoint)) else "does not exist"
+        raise InputError(f"checkpoint {checkpoint} {where}; pass a file written by `ca2t train`")
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
-    from .outputs import OutputPlan
+    from ca2t_core.outputs import OutputPlan, side_inputs
     plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
-                       **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}})
+                       **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}},
+                      reads=side_inputs("--mesh", mesh))
     with plan:  # any error from here on removes every temporary and folder made
         out_tmp = plan.file("--out", out)
         json_tmp = plan.file("--json", json_path) if json_path else None

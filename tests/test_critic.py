@@ -114,5 +114,5 @@ def test_a_missing_or_broken_critic_file_is_a_weights_error(tmp_path):
         Critic.load(tmp_path / "none.pt")
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(WeightsError, match="not a readable"):
+    with pytest.raises(WeightsError, match="not a joint-critic file"):
         Critic.load(bad)

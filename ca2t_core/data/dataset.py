@@ -49,16 +49,21 @@ class ObjectPoints:
     @classmethod
     def load(cls, path) -> ObjectPoints:
         path = Path(path)
+        import zipfile
+        if not path.is_file():
+            raise InputError(f"{path} is missing; re-render the dataset with `ca2t render`")
         try:
             with np.load(path, allow_pickle=False) as z:
                 d = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: cannot read the object's points ({exc}); re-render the "
-                             "dataset with `ca2t render`") from exc
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+            why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise InputError(f"{path}: cannot read the object's points ({why[:120]}); re-render the "
+                             "dataset with `ca2t render`") from None
         missing = {"shape_points", "shape_labels", "seg_points", "seg_labels", "part_points",
                    "link_names"} - set(d)
         if missing:
             raise InputError(f"{path}: missing arrays {sorted(missing)}; re-render the dataset")
+        _check_points(path, d)
         n_links = len(d["link_names"])
         return cls(
             name=path.parent.name,
@@ -77,6 +82,64 @@ class ObjectPoints:
         """(L,) each link's share of the object's surface area."""
         a = np.maximum(self.link_areas, 0.0)
         return a / max(a.sum(), 1e-12)
+
+
+def _check_points(path, d: dict) -> None:
+    """Refuse a ``points.npz`` whose arrays have the wrong shapes, NaNs or labels of no link."""
+    n_links = len(d["link_names"])
+    for key in ("shape_points", "seg_points"):
+        a = d[key]
+        if a.ndim != 2 or a.shape[1] != 3 or not len(a) or not np.issubdtype(a.dtype, np.number) \
+                or not np.isfinite(a).all():
+            raise InputError(f"{path}: {key} must be (N, 3) finite numbers, not {a.shape} {a.dtype}; "
+                             "re-render the dataset")
+    p = d["part_points"]
+    if p.ndim != 3 or p.shape[0] != n_links or p.shape[2] != 3 or not np.issubdtype(p.dtype, np.number) \
+            or not np.isfinite(p).all():
+        raise InputError(f"{path}: part_points must be ({n_links}, K, 3) finite numbers, not {p.shape}; "
+                         "re-render the dataset")
+    for key, points in (("shape_labels", "shape_points"), ("seg_labels", "seg_points")):
+        a = d[key]
+        if a.shape != (len(d[points]),) or not np.issubdtype(a.dtype, np.integer) \
+                or (len(a) and (a.min() < 0 or a.max() >= n_links)):
+            raise InputError(f"{path}: {key} must give one link index (0..{n_links - 1}) per point; "
+                             "re-render the dataset")
+
+
+SAMPLE_KEYS = ("object", "link", "pose", "motion")
+POSE_KEYS = ("azimuth", "elevation", "inplane", "fov", "distance")
+
+
+def read_sample_json(path) -> dict:
+    """The ground truth of one sample (``samples/<id>.json``), checked: the keys ``train`` and
+    ``evaluate`` read (``object``, ``link``, ``pose`` with its angles, fov and distance, a valid
+    ``motion``) are there; an ``InputError`` naming the file and what is wrong otherwise."""
+    path = Path(path)
+    try:
+        m = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: cannot read the sample ({exc}); render it again with `ca2t render`") from None
+    try:
+        if not isinstance(m, dict):
+            raise ValueError("not a JSON object")
+        missing = [k for k in SAMPLE_KEYS if k not in m]
+        if missing:
+            raise ValueError(f"no {', '.join(repr(k) for k in missing)}")
+        if not isinstance(m["object"], str) or "/" in m["object"] or m["object"] in ("", ".", ".."):
+            raise ValueError(f"'object' {m['object']!r} is not an object folder name")
+        pose = m["pose"]
+        if not isinstance(pose, dict) or not all(isinstance(pose.get(k), (int, float)) and
+                                                 np.isfinite(pose[k]) for k in POSE_KEYS):
+            raise ValueError(f"'pose' needs finite numbers {', '.join(POSE_KEYS)}")
+        with np.errstate(all="ignore"):
+            motion = MotionParams.from_dict(m["motion"])
+        if not (np.isfinite(motion.axis).all() and np.isfinite(motion.origin).all()
+                and np.isfinite(motion.magnitude)):
+            raise ValueError("'motion' needs a finite axis, origin and magnitude")
+    except (ValueError, TypeError, KeyError, AttributeError) as exc:
+        raise InputError(f"{path}: not a sample of `ca2t render` ({exc}); render it again with "
+                         "`ca2t render` or remove it") from None
+    return m
 
 
 def list_sample_ids(root) -> list:
@@ -124,9 +187,16 @@ def split_samples(root, split: str, part: str) -> tuple:
     path = Path(root) / "splits.json"
     if not path.is_file():
         raise InputError(f"{path} is missing; render the dataset with `ca2t render` (it writes the splits)")
-    splits = json.loads(path.read_text())
-    if split not in splits or part not in splits[split]:
-        raise InputError(f"{path}: no {split}/{part} list")
+    try:
+        splits = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: cannot read the splits ({exc}); rewrite them with "
+                         "`ca2t render ... --splits-only`") from None
+    if not isinstance(splits, dict) or not isinstance(splits.get(split), dict) \
+            or not isinstance(splits[split].get(part), list) \
+            or not all(isinstance(i, str) for i in splits[split][part]):
+        raise InputError(f"{path}: no {split}/{part} list of sample ids; rewrite the splits with "
+                         "`ca2t render ... --splits-only`")
     present = set(list_sample_ids(root))
     listed = splits[split][part]
     return [i for i in listed if i in present], [i for i in listed if i not in present]
@@ -303,11 +373,7 @@ class RenderedDataset:
             raise InputError(f"{root}: no samples to read (empty split?)")
         self.meta = []
         for sid in self.ids:
-            p = self.root / "samples" / f"{sid}.json"
-            try:
-                self.meta.append(json.loads(p.read_text()))
-            except (OSError, ValueError) as exc:
-                raise InputError(f"{p}: cannot read the sample ({exc})") from exc
+            self.meta.append(read_sample_json(self.root / "samples" / f"{sid}.json"))
         self.object_names = sorted({m["object"] for m in self.meta})
         obj_row = {n: i for i, n in enumerate(self.object_names)}
         self.objects = [ObjectPoints.load(self.root / "objects" / n / "points.npz")

@@ -13,6 +13,11 @@ What it does, and why (each is something a photo from a phone or an editor reall
 - A non-square photo is padded to a square around it with the same grey, not centre-cropped, so
   an object near an edge of a wide photo stays in the picture (the network reads square images).
 - Images under ``MIN_SIDE`` pixels a side are refused: there is nothing to read in them.
+- Images of more than ``MAX_PIXELS`` pixels are refused from their header, before anything is
+  decoded: a small file can claim 100000 x 100000 pixels (a "decompression bomb").
+- The padded square is at most ``MAX_SQUARE_SIDE`` a side: a larger non-square photo is
+  scaled down first (keeping its shape), so a thin one (20000 x 40) never becomes a gigabyte
+  square; the network reads a few hundred pixels a side anyway.
 
 Used by the add-on (and so ``ca2t transfer``); ``read_image`` / ``to_square`` are what evaluation and
 dataset code call for files and arrays. numpy and Pillow only.
@@ -20,14 +25,18 @@ dataset code call for files and arrays. numpy and Pillow only.
 from __future__ import annotations
 
 import os
+import struct
 
 import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["BACKGROUND", "MIN_SIDE", "check_size", "composite", "load_photo", "read_image", "to_square"]
+__all__ = ["BACKGROUND", "MAX_PIXELS", "MAX_SQUARE_SIDE", "MIN_SIDE", "check_size", "composite",
+           "load_photo", "read_image", "to_square"]
 
 MIN_SIDE = 32
+MAX_PIXELS = 80_000_000      # 80 megapixels (e.g. 10000 x 8000): about 240 MB decoded
+MAX_SQUARE_SIDE = 4096       # the padded square: at most 4096 x 4096 x 3 bytes (50 MB)
 BACKGROUND = (128, 128, 128)  # neutral grey: transparent pixels and padding
 
 
@@ -53,14 +62,28 @@ def read_image(path) -> np.ndarray:
     smaller than ``MIN_SIDE`` pixels a side."""
     Image, ImageOps = _pillow()
     path = os.fspath(path)
+    if os.path.isdir(path):
+        raise InputError(f"the reference image '{path}' is a folder; pick the photo file of the object "
+                         "with its part moved")
+    import warnings
     try:
-        with Image.open(path) as im:
-            im = ImageOps.exif_transpose(im)
-            im.load()
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as im:
+                w, h = im.size      # from the header: nothing decoded yet
+                if w * h > MAX_PIXELS:
+                    raise InputError(f"the reference image '{path}' claims {w} x {h} pixels, more than "
+                                     f"{MAX_PIXELS // 1_000_000} megapixels; scale it down (the network "
+                                     "reads a few hundred pixels a side)")
+                im = ImageOps.exif_transpose(im)
+                im.load()
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise InputError(f"the reference image '{path}' claims more than {MAX_PIXELS // 1_000_000} "
+                         "megapixels; scale it down (the network reads a few hundred pixels a side)") from None
     except FileNotFoundError:
         raise InputError(f"cannot read the reference image '{path}': it does not exist; pick the "
                          "photo of the object with its part moved") from None
-    except (OSError, ValueError, SyntaxError) as exc:
+    except (OSError, ValueError, SyntaxError, EOFError, struct.error) as exc:
         raise InputError(f"cannot read the reference image '{path}' ({exc}): choose a PNG or JPEG "
                          "photo of the object with its part moved") from None
     if im.mode in ("I;16", "I;16B", "I;16L", "I;16N", "I"):
@@ -90,11 +113,18 @@ def check_size(rgb: np.ndarray, name="the image") -> None:
 
 
 def to_square(rgb: np.ndarray, background=BACKGROUND) -> np.ndarray:
-    """(H, W, 3) uint8 -> (S, S, 3), S = max(H, W): the image centred, the rest ``background``.
-    Padding (not cropping) keeps an object near an edge of a wide or tall photo."""
+    """(H, W, 3) uint8 -> (S, S, 3), S = max(H, W) (at most ``MAX_SQUARE_SIDE``): the image
+    centred, the rest ``background``. Padding (not cropping) keeps an object near an edge of a
+    wide or tall photo; a larger non-square image is scaled down (its shape kept) before padding."""
     h, w = rgb.shape[:2]
     if h == w:
         return rgb
+    if max(h, w) > MAX_SQUARE_SIDE:
+        Image, _ = _pillow()
+        k = MAX_SQUARE_SIDE / max(h, w)
+        size = (max(1, round(w * k)), max(1, round(h * k)))
+        rgb = np.asarray(Image.fromarray(np.ascontiguousarray(rgb[..., :3])).resize(size, Image.BILINEAR))
+        h, w = rgb.shape[:2]
     s = max(h, w)
     out = np.empty((s, s, 3), np.uint8)
     out[:] = np.asarray(background, np.uint8)

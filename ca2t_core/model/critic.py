@@ -101,24 +101,17 @@ class Critic:
 
     @classmethod
     def load(cls, path=None) -> Critic:
-        import torch
         path = Path(path) if path else DEFAULT_CRITIC_WEIGHTS
         if not path.is_file():
             raise WeightsError(f"no joint-critic weights at {path}: train them with `ca2t train-critic "
                                f"--data DIR --out {path.name}` (see the README) or turn the critic off")
-        try:
-            ck = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user problem
-            raise WeightsError(f"{path}: not a readable joint-critic file ({exc})") from exc
-        if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
-            raise WeightsError(f"{path}: not a joint-critic file (no model/config)")
+        from .checkpoints import load_checkpoint, load_state
+        ck = load_checkpoint(path, "a joint-critic file", "use a file written by `ca2t train-critic` "
+                             "(or leave the critic out for the shipped one, or turn it off)")
         config = CriticConfig.from_dict(ck["config"])
         model = _build(config)
         state = {k: (v.float() if v.is_floating_point() else v) for k, v in ck["model"].items()}
-        try:
-            model.load_state_dict(state)
-        except RuntimeError as exc:
-            raise WeightsError(f"{path}: weights do not match this version's critic ({exc})") from exc
+        load_state(model, state, path, "the critic in the file", "retrain it or use weights of this version")
         return cls(model, config, path, ck.get("record"))
 
     def score(self, photo, views, batch: int = 256) -> np.ndarray:

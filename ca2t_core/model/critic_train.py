@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import time
 from pathlib import Path
 
@@ -66,6 +65,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     train_critic(args)
     return 0
+
+
+def output_plan(args):
+    """Every place ``ca2t train-critic`` writes, checked before any work (``ca2t_core.outputs``):
+    the checkpoint, its log and curve, the fp16 export; none may be a file the dataset reads."""
+    from ..outputs import OutputPlan, dataset_reads
+    out = Path(args.out)
+    reads, protected = dataset_reads("--data", args.data)
+    plan = OutputPlan({"--data": args.data}, reads, protected)
+    plan.place("--out", out)
+    plan.place("--out's log", out.with_name(out.stem + ".log.jsonl"))
+    plan.place("--out's curve", out.with_name(out.stem + ".curve.png"))
+    if args.export_fp16:
+        plan.place("--export-fp16", args.export_fp16)
+    return plan
 
 
 # ---- hypotheses of one training image --------------------------------------------------------
@@ -201,17 +215,14 @@ class HypothesisSampler:
 
 # ---- training --------------------------------------------------------------------------------
 def _atomic_save(obj, path: Path) -> None:
-    import torch
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    from .checkpoints import save_checkpoint
+    save_checkpoint(obj, path)
 
 
 def export_fp16(ck: dict, path) -> None:
     """Shippable weights: the fp16 state dict, the config and the training record."""
     from .critic import CRITIC_FORMAT
     state = {k: (v.half() if v.is_floating_point() else v) for k, v in ck["model"].items()}
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
     _atomic_save({"format": CRITIC_FORMAT, "config": ck["config"], "model": state, "record": ck["record"]},
                  Path(path))
 
@@ -244,6 +255,22 @@ def validate(model, groups: list) -> dict:
 
 
 def train_critic(args) -> None:
+    """The whole ``ca2t train-critic`` run; on any failure before the first checkpoint of a new
+    run, nothing of it is left (no log, no folder made for it)."""
+    out = Path(args.out)
+    plan = output_plan(args)
+    resumed = bool(args.resume and out.is_file())
+    try:
+        _train_critic(args, resumed)
+    except BaseException:
+        if not resumed and not out.exists():
+            from .checkpoints import remove_if_unused
+            remove_if_unused(out.with_name(out.stem + ".log.jsonl"), out.with_name(out.stem + ".curve.png"))
+        plan.discard()
+        raise
+
+
+def _train_critic(args, resumed: bool) -> None:
     import torch
     import torch.nn.functional as F
     from tqdm import tqdm
@@ -253,7 +280,6 @@ def train_critic(args) -> None:
     from .critic import CriticConfig, _build
     torch.set_num_threads(max(1, int(args.threads)))
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     train_ids, _ = present_samples(args.data, "o_split", "train", "ca2t train-critic")
     val_ids, _ = present_samples(args.data, "o_split", "val", "ca2t train-critic")
     cfg = Config()
@@ -263,13 +289,18 @@ def train_critic(args) -> None:
     model = _build(config)
     opt = torch.optim.Adam(model.parameters(), lr=LR)
     state = {"step": 0, "seconds": 0.0}
-    if args.resume and out.is_file():
-        ck = torch.load(out, map_location="cpu", weights_only=False)
+    if resumed:
+        from .checkpoints import load_checkpoint
+        ck = load_checkpoint(out, "a critic training checkpoint", "resume needs the file "
+                             "`ca2t train-critic --out` wrote; leave out --resume to start afresh",
+                             keys=("format",))
         if ck.get("format") != CHECKPOINT_FORMAT:
             raise InputError(f"{out} is not a critic training checkpoint; resume needs the file "
                              "`ca2t train-critic --out` wrote")
-        model.load_state_dict(ck["model"])
-        opt.load_state_dict(ck["optimizer"])
+        from .checkpoints import load_state
+        fix = "resume needs the file `ca2t train-critic --out` wrote; leave out --resume to start afresh"
+        load_state(model, ck["model"], out, "the critic in the checkpoint", fix)
+        load_state(opt, ck["optimizer"], out, "the optimizer state in the checkpoint", fix)
         state = ck["state"]
         config = CriticConfig.from_dict(ck["config"])
     rng = np.random.default_rng([args.seed, state["step"]])
@@ -390,6 +421,9 @@ def draw_critic_curve(log_path, png_path, size=(900, 420)) -> None:
         d.text((left, bottom + 10), "step 0", fill=(90, 90, 90))
         d.text((right - 60, bottom + 10), f"step {x1}", fill=(90, 90, 90))
     d.text((left + 5, top + 5), "joint critic: validation ranking", fill=(90, 90, 90))
-    tmp = Path(png_path).with_name(Path(png_path).name + ".tmp.png")
-    img.save(tmp)
-    os.replace(tmp, png_path)
+    import io
+
+    from ..outputs import atomic_write
+    buf = io.BytesIO()
+    img.save(buf, "PNG")
+    atomic_write(png_path, buf.getvalue())

@@ -90,6 +90,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    from ..outputs import OutputPlan, dataset_reads
+    # Every output checked before any work, written under a temporary name, renamed at the end.
+    reads, protected = dataset_reads("--data", args.data)
+    plan = OutputPlan({"--data": args.data, "--checkpoint": args.checkpoint,
+                       "--critic": None if (args.critic or "").lower() == "none" else args.critic},
+                      reads, protected)
+    with plan:
+        json_tmp = plan.file("--json", args.json)
+        grid_tmp = plan.file("--grid", args.grid) if args.grid else None
+        status = _run(args, json_tmp, grid_tmp)
+        plan.commit()
+    return status
+
+
+def _run(args, json_tmp, grid_tmp) -> int:
     import torch
 
     from ..data.dataset import RenderedDataset, present_samples
@@ -123,8 +138,7 @@ def run(args) -> int:
                          "missing_samples": len(missing), "seconds": round(seconds, 2),
                          "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
                          "threads": torch.get_num_threads()}
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
+    Path(json_tmp).write_text(json.dumps(table, indent=1) + "\n")
     print(format_table(table, args.split))
     if table["ca2t"].get("object_mask_iou") is not None:
         print(f"2D mask heads (IoU at 64 px with the label masks): object {table['ca2t']['object_mask_iou']:.3f}, "
@@ -134,7 +148,7 @@ def run(args) -> int:
           + f"; candidate recall {100 * row['candidate_recall']:.1f}%"
           + "".join(f"; {m} success {100 * table[m]['success']:.1f}%" for m in METHODS[1:]))
     if args.grid:
-        draw_grid(qualitative, args.grid)
+        draw_grid(qualitative, grid_tmp)
         print(f"qualitative grid: {args.grid}")
     print(f"{len(data)} samples in {seconds:.1f} s ({len(data) / max(seconds, 1e-9):.1f} samples/s, "
           f"{torch.get_num_threads()} threads, refinement {mode})")
@@ -354,7 +368,10 @@ def draw_grid(records: list, path, size: int = 192) -> None:
             col = np.where(np.asarray(mov)[:, None], [[220, 40, 40]], [[140, 140, 140]]).astype(np.uint8)
             grid.paste(Image.fromarray(splat(pts, col, rec["pose"], size)), ((j + 1) * size, y0))
         d.text((5, y0 + 4), rec["id"], fill=(255, 255, 0))
-    tmp = Path(path).with_name(Path(path).name + ".tmp.png")
+    import io
+
+    from ..outputs import atomic_write
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    grid.save(tmp)
-    os.replace(tmp, path)
+    buf = io.BytesIO()
+    grid.save(buf, "PNG")
+    atomic_write(path, buf.getvalue())

@@ -97,23 +97,17 @@ def _pad(a: np.ndarray, n: int) -> np.ndarray:
 
 
 def load_checkpoint(path):
-    """A checkpoint or shipped-weights dict (config, baselines, float32 state dict)."""
-    import torch
+    """A checkpoint or shipped-weights dict (config, baselines, float32 state dict); a one-line
+    ``WeightsError`` for anything else (``checkpoints.load_checkpoint``: no code from the file)."""
+    from .checkpoints import load_checkpoint as load
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise WeightsError(f"no CA2T-Net weights at {path}: train them with `ca2t train --data DIR "
                            f"--out {path.name}` (see the README) and pass the file as the checkpoint"
                            + (", or install the shipped weights at ca2t_core/weights/ca2t_net.pt"
                               if path == DEFAULT_WEIGHTS else ""))
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user problem
-        raise WeightsError(f"{path}: not a readable CA2T-Net checkpoint ({exc}); re-export it with "
-                           "`ca2t train ... --export-fp16`") from exc
-    if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
-        raise WeightsError(f"{path}: not a CA2T-Net checkpoint (no model/config); use a file "
-                           "written by `ca2t train`")
-    return ck
+    return load(path, "a CA2T-Net checkpoint", "use a file written by `ca2t train` (or leave the "
+                "checkpoint out for the shipped weights)")
 
 
 class Predictor:
@@ -138,11 +132,9 @@ class Predictor:
         self.device = torch.device(device)
         self.model = CA2TNet(self.config)
         state = {k: (v.float() if v.is_floating_point() else v) for k, v in ck["model"].items()}
-        try:
-            self.model.load_state_dict(state)
-        except RuntimeError as exc:
-            raise WeightsError(f"{self.path}: weights do not match this version's CA2T-Net ({exc}); "
-                               "retrain or use matching weights") from exc
+        from .checkpoints import load_state
+        load_state(self.model, state, self.path, "the CA2T-Net in the file",
+                   "retrain it or use weights of this version")
         self.model.to(self.device).eval()
         self.points_per_part = int(points_per_part or self.config.part_points)
         self.threshold = float(self.config.movable_threshold if threshold is None else threshold)

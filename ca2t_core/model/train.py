@@ -84,21 +84,23 @@ def apply_overrides(config, pairs):
 
 
 def atomic_save(obj, path) -> None:
-    """torch.save to a temporary file beside ``path``, then rename over it."""
-    import torch
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    """``checkpoints.save_checkpoint``: written beside ``path`` under a temporary name, renamed
+    over it; a failed write leaves the earlier file and no temporary (one-line ``InputError``)."""
+    from .checkpoints import save_checkpoint
+    save_checkpoint(obj, path)
+
+
+def _load(path, what: str, fix: str, keys=("model", "config")) -> dict:
+    from .checkpoints import load_checkpoint
+    return load_checkpoint(path, what, fix, keys)
 
 
 def export_weights(checkpoint, out_path) -> int:
     """Write shippable weights: fp16 state dict + config + baseline statistics + training info.
     ``checkpoint`` is a path or a loaded checkpoint dict. Returns the file size in bytes."""
-    import torch
-    ck = torch.load(checkpoint, map_location="cpu", weights_only=True) if not isinstance(checkpoint,
-                                                                                         dict) else checkpoint
+    ck = checkpoint if isinstance(checkpoint, dict) else _load(
+        checkpoint, "a CA2T-Net checkpoint", "use the file `ca2t train --out` wrote",
+        keys=("model", "config", "baselines"))
     state = {k: (v.half() if v.is_floating_point() else v) for k, v in ck["model"].items()}
     atomic_save({"format": WEIGHTS_FORMAT, "config": ck["config"], "baselines": ck["baselines"],
                  "model": state, "trained": ck.get("trained", {})}, out_path)
@@ -149,9 +151,12 @@ def draw_loss_curve(log_path, png_path, size=(900, 500)) -> None:
         d.text((left, bottom + 10), f"step {x0}", fill=(90, 90, 90))
         d.text((right - 70, bottom + 10), f"step {x1}", fill=(90, 90, 90))
     d.text((left + 5, top + 5), "training loss (log scale)", fill=(90, 90, 90))
-    tmp = Path(png_path).with_name(Path(png_path).name + ".tmp.png")
-    img.save(tmp)
-    os.replace(tmp, png_path)
+    import io
+
+    from ..outputs import atomic_write
+    buf = io.BytesIO()
+    img.save(buf, "PNG")
+    atomic_write(png_path, buf.getvalue())
 
 
 class JsonlLog:
@@ -193,9 +198,13 @@ def forward(model, b, cameras: bool = True):
 def warm_start(model, path) -> list:
     """Load the tensors of a checkpoint or weights file whose names and shapes match ``model``
     (new layers keep their initialisation); returns the names left as initialised."""
-    import torch
-    ck = torch.load(path, map_location="cpu", weights_only=True)
-    src = ck["model"] if isinstance(ck, dict) and "model" in ck else ck
+    ck = _load(path, "a CA2T-Net checkpoint or weights file",
+               "--init takes a file written by `ca2t train` (or the shipped weights)", keys=())
+    src = ck["model"] if "model" in ck else ck
+    if not isinstance(src, dict) or not all(hasattr(v, "shape") for v in src.values()):
+        from ..errors import WeightsError
+        raise WeightsError(f"{path}: not a CA2T-Net checkpoint or weights file (no model tensors); "
+                           "--init takes a file written by `ca2t train` (or the shipped weights)")
     own = model.state_dict()
     take = {k: v.to(own[k].dtype) for k, v in src.items() if k in own and own[k].shape == v.shape}
     own.update(take)
@@ -248,15 +257,6 @@ def validate(model, groups, config, device, max_samples: int) -> dict:
 def train(args) -> int:
     import torch
     import torch.distributed as dist
-    from torch.utils.data import DataLoader, DistributedSampler
-    from tqdm import tqdm
-
-    from ..config import preset
-    from ..data.dataset import RenderedDataset, ViewGroups, collate_groups, present_samples
-    from ..errors import InputError
-    from .baselines import baseline_statistics
-    from .losses import ca2t_loss
-    from .network import CA2TNet
 
     torch.set_num_threads(max(1, int(args.threads or min(4, os.cpu_count() or 1))))
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -276,10 +276,50 @@ def train(args) -> int:
     out = Path(args.out)
     log_path = out.with_name(out.stem + ".log.jsonl")
     png_path = out.with_name(out.stem + ".loss.png")
+    plan = _output_plan(args, out, log_path, png_path) if main_process else None
+    resumed = bool(args.resume and out.is_file())
+    try:
+        return _train(args, out, log_path, png_path, resumed, world, rank, local_rank, device, main_process)
+    except BaseException:
+        if plan is not None:
+            if not resumed and not out.exists():
+                # nothing was trained to keep: the log and curve of this run go with it
+                from .checkpoints import remove_if_unused
+                remove_if_unused(log_path, png_path)
+            plan.discard()
+        raise
+
+
+def _output_plan(args, out: Path, log_path: Path, png_path: Path):
+    """Every place ``ca2t train`` writes, checked before any work (``ca2t_core.outputs``)."""
+    from ..outputs import OutputPlan, dataset_reads
+    reads, protected = dataset_reads("--data", args.data)
+    plan = OutputPlan({"--data": args.data, "--init": getattr(args, "init", None)}, reads, protected)
+    plan.place("--out", out)
+    plan.place("--out's log", log_path)
+    plan.place("--out's loss curve", png_path)
+    if args.export_fp16:
+        plan.place("--export-fp16", args.export_fp16)
+    return plan
+
+
+def _train(args, out, log_path, png_path, resumed, world, rank, local_rank, device, main_process) -> int:
+    import torch
+    import torch.distributed as dist
+    from torch.utils.data import DataLoader, DistributedSampler
+    from tqdm import tqdm
+
+    from ..config import preset
+    from ..data.dataset import RenderedDataset, ViewGroups, collate_groups, present_samples
+    from ..errors import InputError
+    from .baselines import baseline_statistics
+    from .losses import ca2t_loss
+    from .network import CA2TNet
 
     checkpoint = None
-    if args.resume and out.is_file():
-        checkpoint = torch.load(out, map_location="cpu", weights_only=True)
+    if resumed:
+        checkpoint = _load(out, "a training checkpoint", "resume needs the file `ca2t train --out` "
+                           "wrote; leave out --resume to start afresh", keys=("format",))
         if checkpoint.get("format") != CHECKPOINT_FORMAT:
             raise InputError(f"{out} is not a training checkpoint; resume needs the file `ca2t train --out` wrote")
         from ..config import Config
@@ -312,8 +352,10 @@ def train(args) -> int:
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
     state = {"epoch": 0, "batch": 0, "step": 0, "time_used": 0.0}
     if checkpoint is not None:
-        model.load_state_dict(checkpoint["model"])
-        optimizer.load_state_dict(checkpoint["optimizer"])
+        from .checkpoints import load_state
+        fix = "resume needs the file `ca2t train --out` wrote; leave out --resume to start afresh"
+        load_state(model, checkpoint["model"], out, "the model in the checkpoint", fix)
+        load_state(optimizer, checkpoint["optimizer"], out, "the optimizer state in the checkpoint", fix)
         state.update(checkpoint["state"])
         torch.set_rng_state(checkpoint["rng"]["torch"])
         stats = checkpoint["baselines"]

@@ -1,18 +1,28 @@
-"""All-or-nothing outputs of a headless command: every output checked before any work, written
-under a temporary name next to its final place, renamed into place together at the end.
+"""The one rule for what a command writes: an output is never an input, a file an input reads or
+a link to one; every output is checked before any work, written under a temporary name next to
+its final place and renamed into place at the end; on failure nothing is left.
 
-    plan = OutputPlan({"--mesh": mesh, "--image": image})
+    plan = OutputPlan({"--mesh": mesh, "--image": image},       # inputs (a mesh's side files:
+                      reads=side_inputs("--mesh", mesh))         #   its .mtl, textures, .bin)
     with plan:                                         # on any error: every temporary removed
         glb = plan.file("--out", out)                  # the temporary path to write
         folder = plan.folder("--urdf", urdf, earlier=lambda f: (f / "mobility.urdf").is_file())
         ...write glb, fill folder...
         written = plan.commit()
 
-Refused before any work, with the option's name: an output that is one of the inputs, two
-outputs on one path (or one inside the other), a file path that is a folder, a folder path that is
-a file or a folder that holds something other than an earlier export, a place that cannot be
-written (the temporary is created there at once, so a read-only folder fails here and not after
-the network ran). Standard library only.
+Refused before any work, with the option's name: an output that is one of the inputs (also
+under another name, through a symbolic or a hard link), a file an input reads (``reads``), a
+place inside a folder an input reads (``protected``: a dataset's ``samples/``, ``objects/``,
+``cache/``), two outputs on one path (or one inside the other), a file path that is a folder, a
+folder path that is a file or a folder that holds something other than an earlier export, a
+place that cannot be written (the temporary is created there at once, so a read-only folder
+fails here and not after the network ran).
+
+Commands that write while they run (the trainers' checkpoints and logs) declare their places
+with :meth:`OutputPlan.place` (checked, nothing kept) and write each file with
+:func:`atomic_write` (temporary + rename, the temporary removed on failure). Used by every
+command: ``transfer`` (and ``--batch``), ``render``, ``train``, ``train-critic``, ``evaluate``,
+``generate``. Standard library only.
 """
 from __future__ import annotations
 
@@ -36,10 +46,54 @@ def _inside(inner: Path, outer: Path) -> bool:
     return outer in inner.parents
 
 
+def dataset_reads(option: str, root) -> tuple:
+    """``(reads, protected)`` of a rendered dataset given as ``option``: its ``splits.json``, and
+    its ``samples/``, ``objects/`` and ``cache/`` folders (what ``train`` / ``evaluate`` read)."""
+    if not root:
+        return {}, {}
+    root = Path(root)
+    reads = {f"{option}'s {name}": root / name for name in ("splits.json",)}
+    protected = {f"{option}'s {name}/ folder": root / name for name in ("samples", "objects", "cache")}
+    return reads, protected
+
+
+def side_inputs(option: str, mesh) -> dict:
+    """The files importing the mesh ``mesh`` reads besides itself, named for messages."""
+    if not mesh:
+        return {}
+    from .formats.mesh_files import side_files
+    return {f"{option}'s file {p.name}": p for p in side_files(mesh)}
+
+
+def atomic_write(path, data: bytes) -> None:
+    """Write ``data`` to a hidden temporary name next to ``path``, then rename it into place; on
+    any failure (a full disk) the temporary is removed and the error raised."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.ca2t-{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        _unlink(tmp)
+        raise
+
+
+def _unlink(path: Path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
 class OutputPlan:
-    def __init__(self, inputs: dict):
-        """``inputs``: option name -> path (None entries are ignored) the outputs must not touch."""
+    def __init__(self, inputs: dict, reads: dict = None, protected: dict = None):
+        """``inputs``: option name -> path (None entries are ignored) the outputs must not touch;
+        ``reads``: description -> a file an input reads (a mesh's ``.mtl``); ``protected``:
+        description -> a folder an input reads whose files no output may be."""
         self.inputs = {k: Path(os.path.realpath(v)) for k, v in inputs.items() if v}
+        self.reads = {k: Path(os.path.realpath(v)) for k, v in (reads or {}).items() if v}
+        self.protected = {k: Path(os.path.realpath(v)) for k, v in (protected or {}).items() if v}
         self.outputs: list = []   # (option, final Path, temporary Path, is_folder)
         self.created: list = []   # folders made for the outputs, removed again on failure
         self.done = False
@@ -50,6 +104,14 @@ class OutputPlan:
         for name, other in self.inputs.items():
             if _same(final, other):
                 raise InputError(f"{option} {path} is the {name} input; write the result somewhere else")
+        for name, other in self.reads.items():
+            if _same(final, other):
+                raise InputError(f"{option} {path} is {name}, which the input reads; write the "
+                                 "result somewhere else")
+        for name, folder in self.protected.items():
+            if _same(final, folder) or _inside(final, folder):
+                raise InputError(f"{option} {path} is inside {name}, which the input reads; write "
+                                 "the result somewhere else")
         for name, other, _, folder in self.outputs:
             if _same(final, other) or (folder and _inside(final, other)) or _inside(other, final):
                 raise InputError(f"{option} {path} and {name} {other} would overwrite each other; "
@@ -92,6 +154,24 @@ class OutputPlan:
         self.outputs.append((option, final, tmp, False))
         return tmp
 
+    def place(self, option: str, path) -> Path:
+        """Check an output file that the command writes itself while it runs (with
+        :func:`atomic_write`): the same checks as :meth:`file`, a probe created and removed at
+        once. Returns the final path; :meth:`discard` removes the folders made for it."""
+        final = self._check(option, path)
+        if final.is_dir():
+            raise InputError(f"{option} {path} is a folder; give a file name")
+        self._parent(option, final, path)
+        probe = self._temporary(final)
+        try:
+            probe.open("xb").close()
+        except OSError as exc:
+            self.discard()
+            raise InputError(f"{option} {path}: cannot write in {final.parent} ({exc.strerror})") from None
+        _unlink(probe)
+        self.outputs.append((option, final, None, False))
+        return final
+
     def folder(self, option: str, path, earlier=None) -> Path:
         """Declare an output folder: new, empty, or ``earlier(folder)`` (an earlier export, which is
         replaced); returns the temporary folder to fill."""
@@ -118,10 +198,12 @@ class OutputPlan:
     def commit(self) -> list:
         """Rename every temporary into place; returns the final paths (str)."""
         for option, final, tmp, folder in self.outputs:
-            if not tmp.exists() or (not folder and tmp.stat().st_size == 0):
+            if tmp is not None and (not tmp.exists() or (not folder and tmp.stat().st_size == 0)):
                 raise InputError(f"{option} {final}: nothing was written")
         try:
             for option, final, tmp, folder in self.outputs:
+                if tmp is None:
+                    continue
                 if folder and final.exists():
                     old = final.with_name(f".{final.name}.ca2t-{os.getpid()}.old")
                     os.rename(final, old)
@@ -132,11 +214,13 @@ class OutputPlan:
         except OSError as exc:
             raise InputError(f"{option} {final}: cannot write ({exc.strerror})") from None
         self.done = True
-        return [str(final) for _, final, _, _ in self.outputs]
+        return [str(final) for _, final, tmp, _ in self.outputs if tmp is not None]
 
     def discard(self) -> None:
         """Remove every temporary and every folder made for them."""
         for _, _, tmp, folder in self.outputs:
+            if tmp is None:
+                continue
             if folder:
                 shutil.rmtree(tmp, ignore_errors=True)
             else:
