@@ -74,9 +74,17 @@ def commit_sample(samples_dir, sid: str, rgb: np.ndarray, json_text: str, mask: 
     if mask is not None:
         files.append((folder / f"{sid}_mask.png", encode_png(mask)))
     files.append((folder / f"{sid}.json", json_text.encode("utf-8")))
-    for path, data in files:
-        with open(_tmp(path), "wb") as f:
-            f.write(data)
+    try:
+        for path, data in files:
+            with open(_tmp(path), "wb") as f:
+                f.write(data)
+    except BaseException:   # a full disk: no temporary left behind
+        for path, _ in files:
+            try:
+                os.remove(_tmp(path))
+            except OSError:
+                pass
+        raise
     for path, _ in files:  # JSON last: the commit marker
         os.replace(_tmp(path), path)
 

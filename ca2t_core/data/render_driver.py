@@ -154,6 +154,10 @@ def check_dataset(args, names: list) -> None:
         raise InputError(f"--out {out} is inside --objects {objects}; write the dataset to its own folder")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} is a file; give a folder for the dataset")
+    for part in ("samples", "objects", "cache"):
+        if objects == out / part or (out / part) in objects.parents:
+            raise InputError(f"--objects {objects} is inside the {part}/ folder of --out {out}, which "
+                             "the render writes; keep the objects in their own folder")
     if not names:
         raise InputError(f"--objects {objects} holds no object folders; give the folder that "
                          "`ca2t generate --out` wrote")
@@ -187,6 +191,7 @@ def render(args) -> dict:
     check_dataset(args, every)
     names = rp.shard_objects(every, shard_i, shard_n)
     base = blender_command(args.blender, args.use_bpy_module) + script_arguments(args, ["--no-splits"])
+    made = [p for p in (Path(args.out), Path(args.out, "samples")) if not p.exists()]
     Path(args.out, "samples").mkdir(parents=True, exist_ok=True)
     pending, finished = _pending_chunks(args, names)
     total = len(names) * args.per_object
@@ -231,6 +236,16 @@ def render(args) -> dict:
         if bar is not None:
             bar.close()
     seconds = time.time() - start
+    if names and len(failed_objects) == len(names) and not rp.finished_samples(args.out):
+        # every object folder is broken: no dataset, and nothing made for it left behind
+        for folder in [Path(args.out, "objects")] + made[::-1]:
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
+        name, message = sorted(failed_objects.items())[0]
+        raise InputError(f"--objects {args.objects}: none of its {len(names)} object folder(s) could be "
+                         f"read ({name}: {message}); fix them or give the folder `ca2t generate` wrote")
     if not args.no_splits:
         rp.write_splits(args.out, args.seed)
     return {"rendered": rendered, "seconds": seconds, "failed_objects": failed_objects,

@@ -628,12 +628,10 @@ def object_files_done(out_dir, name: str) -> bool:
 
 
 def atomic_write(path, data: bytes) -> None:
-    """Write ``data`` to a hidden temporary name next to ``path``, then rename it into place."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
+    """Write ``data`` to a hidden temporary name next to ``path``, then rename it into place; a
+    failed write (a full disk) removes the temporary (``ca2t_core.outputs.atomic_write``)."""
+    from ..outputs import atomic_write as write
+    write(path, data)
 
 
 # ---- splits --------------------------------------------------------------------------------------

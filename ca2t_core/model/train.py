@@ -28,8 +28,8 @@ import time
 from pathlib import Path
 
 __all__ = ["CHECKPOINT_FORMAT", "JsonlLog", "WEIGHTS_FORMAT", "add_arguments", "apply_overrides",
-           "atomic_save", "draw_loss_curve", "export_weights", "forward", "lr_at", "run", "to_device",
-           "train", "validate", "warm_start"]
+           "atomic_save", "draw_loss_curve", "export_weights", "forward", "init_weights", "lr_at", "run",
+           "to_device", "train", "validate", "warm_start"]
 
 CHECKPOINT_FORMAT = "ca2t-net-checkpoint/1"
 WEIGHTS_FORMAT = "ca2t-net-weights/1"
@@ -195,16 +195,24 @@ def forward(model, b, cameras: bool = True):
                  b["query_points"], b["query_labels"], b.get("cameras") if cameras else None)
 
 
-def warm_start(model, path) -> list:
-    """Load the tensors of a checkpoint or weights file whose names and shapes match ``model``
-    (new layers keep their initialisation); returns the names left as initialised."""
-    ck = _load(path, "a CA2T-Net checkpoint or weights file",
-               "--init takes a file written by `ca2t train` (or the shipped weights)", keys=())
+def init_weights(path) -> dict:
+    """The state dict of a checkpoint or weights file for :func:`warm_start` (``--init``);
+    a one-line ``WeightsError`` for any other file."""
+    fix = "--init takes a file written by `ca2t train` (or the shipped weights)"
+    ck = _load(path, "a CA2T-Net checkpoint or weights file", fix, keys=())
     src = ck["model"] if "model" in ck else ck
-    if not isinstance(src, dict) or not all(hasattr(v, "shape") for v in src.values()):
+    if not isinstance(src, dict) or not src or not all(hasattr(v, "shape") for v in src.values()):
         from ..errors import WeightsError
-        raise WeightsError(f"{path}: not a CA2T-Net checkpoint or weights file (no model tensors); "
-                           "--init takes a file written by `ca2t train` (or the shipped weights)")
+        raise WeightsError(f"{path}: not a CA2T-Net checkpoint or weights file, it holds no model "
+                           f"tensors; {fix}")
+    return src
+
+
+def warm_start(model, path) -> list:
+    """Load the tensors of a checkpoint or weights file (a path, or the state dict
+    :func:`init_weights` read) whose names and shapes match ``model`` (new layers keep their
+    initialisation); returns the names left as initialised."""
+    src = path if isinstance(path, dict) else init_weights(path)
     own = model.state_dict()
     take = {k: v.to(own[k].dtype) for k, v in src.items() if k in own and own[k].shape == v.shape}
     own.update(take)
@@ -325,6 +333,7 @@ def _train(args, out, log_path, png_path, resumed, world, rank, local_rank, devi
         from ..config import Config
         config = Config.from_dict(checkpoint["config"])
     else:
+        init = init_weights(args.init) if getattr(args, "init", None) else None   # before any work
         try:
             config = preset(args.preset)
         except KeyError as exc:
@@ -361,7 +370,7 @@ def _train(args, out, log_path, png_path, resumed, world, rank, local_rank, devi
         stats = checkpoint["baselines"]
     else:
         if getattr(args, "init", None):
-            fresh = warm_start(model, args.init)
+            fresh = warm_start(model, init)
             if main_process:
                 print(f"warm start from {args.init}; {len(fresh)} tensors initialised fresh")
         stats = baseline_statistics(train_data, config, seed=config.seed)

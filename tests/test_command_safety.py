@@ -1,0 +1,357 @@
+"""Every command as safe as ``ca2t transfer``: no code runs from a file given as a checkpoint, no
+output lands on an input or a file an input reads, a refused or failed run is one ``error:`` line
+and leaves no partial output, a full disk (a real one: a small tmpfs) included."""
+import hashlib
+import json
+import os
+import pickle
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from ca2t_core.cli import main
+
+from synthetic_data import make_dataset
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return make_dataset(tmp_path_factory.mktemp("safety_ds") / "data", n_objects=6, views=3, resolution=32)
+
+
+def _tree(folder: Path) -> dict:
+    """path -> md5 of every file under ``folder`` (what an input must still be afterwards)."""
+    return {str(p.relative_to(folder)): hashlib.md5(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _one_error_line(capsys, command: str) -> str:
+    """The refusal: exit status checked by the caller, stderr exactly one ``error:`` line (the
+    dataset's warnings aside)."""
+    err = [line for line in capsys.readouterr().err.splitlines()
+           if line.strip() and ": warning:" not in line]
+    assert len(err) == 1 and err[0].startswith(f"ca2t {command}: error: "), err
+    assert "Traceback" not in err[0] and "weights_only" not in err[0] and "re-export" not in err[0]
+    return err[0]
+
+
+class _Runs:
+    """A pickle whose loading runs code: it would create ``marker``."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (exec, (f"open({self.marker!r}, 'w').close()",))
+
+
+def _evil(path: Path, marker: Path, kind: str) -> Path:
+    if kind == "torch":   # a torch zip file whose pickle holds the call
+        torch.save({"format": "ca2t-net-checkpoint/1", "model": _Runs(marker), "config": {}}, path)
+    else:                 # a plain pickle saved under a .pt name
+        path.write_bytes(pickle.dumps(_Runs(marker)))
+    return path
+
+
+def _commands(data, tmp, ck):
+    """(command name, argv) of every command that reads the checkpoint file ``ck``."""
+    return {
+        "train --resume": ("train", ["train", "--data", str(data), "--out", str(ck), "--resume",
+                                     "--preset", "tiny", "--max-steps", "1", "--no-progress"]),
+        "train --init": ("train", ["train", "--data", str(data), "--out", str(tmp / "m.pt"), "--init", str(ck),
+                                   "--preset", "tiny", "--max-steps", "1", "--no-progress",
+                                   "--cache-dir", str(tmp / "cache")]),
+        "train-critic --resume": ("train-critic", ["train-critic", "--data", str(data), "--out", str(ck),
+                                                   "--resume", "--max-steps", "1", "--no-progress"]),
+        "evaluate --checkpoint": ("evaluate", ["evaluate", "--data", str(data), "--checkpoint", str(ck),
+                                               "--json", str(tmp / "e.json"), "--no-progress"]),
+        "evaluate --critic": ("evaluate", ["evaluate", "--data", str(data), "--critic", str(ck),
+                                           "--json", str(tmp / "e.json"), "--no-progress",
+                                           "--max-samples", "1"]),
+    }
+
+
+COMMANDS = ["train --resume", "train --init", "train-critic --resume", "evaluate --checkpoint",
+            "evaluate --critic"]
+
+
+@pytest.mark.parametrize("kind", ["torch", "pickle"])
+@pytest.mark.parametrize("case", COMMANDS)
+def test_no_command_runs_code_from_a_checkpoint(data, tmp_path, capsys, case, kind):
+    marker = tmp_path / "code_ran"
+    ck = _evil(tmp_path / "c.pt", marker, kind)
+    before = _tree(data)
+    command, argv = _commands(data, tmp_path, ck)[case]
+    assert main(argv) == 1
+    line = _one_error_line(capsys, command)
+    assert not marker.exists(), "loading the file ran its code"
+    assert "not a" in line and "nothing of it was loaded" in line, line
+    assert _tree(data) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.pt"]   # nothing written
+
+
+@pytest.mark.parametrize("content", ["random", "empty", "zip", "folder"])
+@pytest.mark.parametrize("case", COMMANDS)
+def test_files_that_are_not_checkpoints_are_one_line(data, tmp_path, capsys, case, content):
+    ck = tmp_path / "c.pt"
+    if content == "random":
+        ck.write_bytes(np.random.default_rng(0).bytes(5000))
+    elif content == "empty":
+        ck.write_bytes(b"")
+    elif content == "zip":
+        shutil.make_archive(str(tmp_path / "c"), "zip", str(data / "objects"))
+        (tmp_path / "c.zip").rename(ck)
+    else:
+        ck.mkdir()
+    command, argv = _commands(data, tmp_path, ck)[case]
+    status = main(argv)
+    if content == "folder" and case.endswith("--resume"):
+        assert status == 1   # --out is a folder: refused as an output place
+    else:
+        assert status == 1
+    line = _one_error_line(capsys, command)
+    assert str(ck) in line or "c.pt" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.pt"]
+
+
+def test_a_checkpoint_of_another_model_is_one_line_counting_what_differs(data, tmp_path, capsys):
+    from ca2t_core.config import preset
+    from ca2t_core.model.network import CA2TNet
+    config = preset("tiny")
+    state = CA2TNet(config).state_dict()
+    state.pop(next(iter(state)))
+    torch.save({"model": state, "config": config.to_dict(), "baselines": {}}, tmp_path / "c.pt")
+    assert main(["evaluate", "--data", str(data), "--checkpoint", str(tmp_path / "c.pt"),
+                 "--json", str(tmp_path / "e.json"), "--no-progress"]) == 1
+    line = _one_error_line(capsys, "evaluate")
+    assert "1 missing tensors" in line
+
+
+# ---- outputs never land on what an input reads ------------------------------------------------
+def _dataset_outputs(data, tmp):
+    sample = sorted((data / "samples").glob("*.json"))[0]
+    link = tmp / "link.json"
+    link.symlink_to(data / "splits.json")
+    hard = tmp / "hard.json"
+    os.link(data / "splits.json", hard)
+    points = data / "objects" / "obj000" / "points.npz"
+    train = ["train", "--data", str(data), "--preset", "tiny", "--max-steps", "1", "--no-progress",
+             "--cache-dir", str(tmp / "cache")]
+    critic = ["train-critic", "--data", str(data), "--max-steps", "1", "--no-progress"]
+    evaluate = ["evaluate", "--data", str(data), "--no-progress", "--max-samples", "1", "--refine-mode", "raw"]
+    return [
+        ("train", train + ["--out", str(data / "splits.json")], "splits.json"),
+        ("train", train + ["--out", str(tmp / "m.pt"), "--export-fp16", str(sample)], "samples/"),
+        ("train", train + ["--out", str(link)], "splits.json"),
+        ("train", train + ["--out", str(points)], "objects/"),
+        ("train-critic", critic + ["--out", str(data / "splits.json")], "splits.json"),
+        ("train-critic", critic + ["--out", str(hard)], "splits.json"),
+        ("evaluate", evaluate + ["--json", str(data / "splits.json")], "splits.json"),
+        ("evaluate", evaluate + ["--json", str(sample)], "samples/"),
+        ("evaluate", evaluate + ["--json", str(tmp / "e.json"), "--grid", str(hard)], "splits.json"),
+        ("evaluate", evaluate + ["--json", str(data / "cache" / "x.json")], "cache/"),
+    ]
+
+
+def test_outputs_over_the_dataset_s_files_are_refused(data, tmp_path, capsys):
+    before = _tree(data)
+    cases = _dataset_outputs(data, tmp_path)
+    for command, argv, named in cases:
+        assert main(argv) == 1, argv
+        line = _one_error_line(capsys, command)
+        assert named in line and "which the input reads" in line, line
+    assert _tree(data) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["hard.json", "link.json"]
+
+
+def test_train_given_a_folder_as_out_leaves_nothing(data, tmp_path, capsys):
+    (tmp_path / "runs").mkdir()
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "runs"), "--preset", "tiny",
+                 "--max-steps", "1", "--no-progress"]) == 1
+    assert "is a folder" in _one_error_line(capsys, "train")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["runs"]
+    assert not any((tmp_path / "runs").iterdir())
+
+
+def test_a_refused_train_critic_leaves_no_folder(data, tmp_path, capsys):
+    bare = tmp_path / "bare"
+    bare.mkdir()       # a dataset folder without splits.json: refused after the outputs were checked
+    assert main(["train-critic", "--data", str(bare), "--out", str(tmp_path / "new" / "deeper" / "c.pt"),
+                 "--max-steps", "1", "--no-progress"]) == 1
+    _one_error_line(capsys, "train-critic")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bare"]
+
+
+# ---- corrupt dataset files -----------------------------------------------------------------
+def _copy(data, tmp) -> Path:
+    d = tmp / "copy"
+    shutil.copytree(data, d, ignore=shutil.ignore_patterns("cache"))
+    return d
+
+
+@pytest.mark.parametrize("damage, named", [
+    ("points", "points.npz"),        # BadZipFile
+    ("points_nan", "points.npz"),
+    ("no_motion", "'motion'"),       # KeyError
+    ("bad_motion", "motion"),
+    ("sample_not_json", ".json"),
+    ("splits", "splits.json"),
+])
+@pytest.mark.parametrize("command", ["evaluate", "train"])
+def test_corrupt_dataset_files_are_one_line(data, tmp_path, capsys, damage, named, command):
+    d = _copy(data, tmp_path)
+    split = json.loads((d / "splits.json").read_text())
+    sid = split["o_split"]["val" if command == "evaluate" else "train"][0]
+    obj = json.loads((d / "samples" / f"{sid}.json").read_text())["object"]
+    if damage == "points":
+        (d / "objects" / obj / "points.npz").write_bytes(b"PK\x03\x04 not really a zip")
+    elif damage == "points_nan":
+        z = dict(np.load(d / "objects" / obj / "points.npz"))
+        z["seg_points"][3, 1] = np.nan
+        np.savez(d / "objects" / obj / "points.npz", **z)
+    elif damage in ("no_motion", "bad_motion"):
+        meta = json.loads((d / "samples" / f"{sid}.json").read_text())
+        if damage == "no_motion":
+            del meta["motion"]
+        else:
+            meta["motion"]["axis"] = [0, 0, 0]
+        (d / "samples" / f"{sid}.json").write_text(json.dumps(meta))
+    elif damage == "sample_not_json":
+        (d / "samples" / f"{sid}.json").write_text("{ not json")
+    else:
+        (d / "splits.json").write_text('{"o_split": 3}')
+    out = tmp_path / "out"
+    out.mkdir()
+    argv = (["evaluate", "--data", str(d), "--json", str(out / "e.json"), "--refine-mode", "raw"]
+            if command == "evaluate" else
+            ["train", "--data", str(d), "--out", str(out / "m.pt"), "--preset", "tiny", "--max-steps", "1"])
+    assert main(argv + ["--no-progress"]) == 1
+    assert named in _one_error_line(capsys, command)
+    assert not any(out.iterdir())
+
+
+# ---- a real full disk: a 64 KB tmpfs -----------------------------------------------------------
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 64 KB tmpfs (the tests run as root here); skipped, with the reason, where none mounts."""
+    place = tmp_path / "disk"
+    place.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(place)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here ({r.stderr.strip() or r.returncode}): "
+                    "a real full disk needs root or a user namespace")
+    yield place
+    subprocess.run(["umount", str(place)], check=False)
+
+
+def _fill(place: Path, leave: int) -> None:
+    """Fill ``place`` until about ``leave`` bytes are free."""
+    free = shutil.disk_usage(place).free
+    with open(place / "filler", "wb") as f:
+        try:
+            f.write(b"\0" * max(0, free - leave))
+        except OSError:
+            pass
+
+
+def test_train_on_a_full_disk_leaves_nothing(data, small_disk, tmp_path, capsys):
+    # the checkpoint of the tiny preset is some MB: it cannot fit in 64 KB
+    assert main(["train", "--data", str(data), "--out", str(small_disk / "m.pt"), "--preset", "tiny",
+                 "--max-steps", "1", "--no-progress", "--cache-dir", str(tmp_path / "cache")]) == 1
+    line = _one_error_line(capsys, "train")
+    assert "m.pt" in line and "space" in line, line
+    assert sorted(p.name for p in small_disk.iterdir()) == []
+
+
+def test_train_critic_on_a_full_disk_leaves_nothing(data, small_disk, capsys):
+    assert main(["train-critic", "--data", str(data), "--out", str(small_disk / "c.pt"),
+                 "--max-steps", "1", "--no-progress"]) == 1
+    _one_error_line(capsys, "train-critic")
+    assert sorted(p.name for p in small_disk.iterdir()) == []
+
+
+def test_evaluate_on_a_full_disk_leaves_no_partial_json(data, small_disk, capsys):
+    _fill(small_disk, 1024)     # room for the probe, not for the table
+    assert main(["evaluate", "--data", str(data), "--json", str(small_disk / "e.json"), "--max-samples", "2",
+                 "--refine-mode", "raw", "--no-progress"]) == 1
+    _one_error_line(capsys, "evaluate")
+    assert sorted(p.name for p in small_disk.iterdir()) == ["filler"]
+
+
+def _render_writer():
+    import importlib.util
+    path = Path(__file__).resolve().parents[1] / "render_scripts" / "writer.py"
+    spec = importlib.util.spec_from_file_location("render_writer", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_render_writes_leave_no_temporaries_on_a_full_disk(small_disk):
+    from ca2t_core.data import render_plan as rp
+    writer = _render_writer()
+    _fill(small_disk, 2048)
+    with pytest.raises(OSError):
+        rp.atomic_write(small_disk / "points.npz", b"\1" * 100_000)
+    with pytest.raises(OSError):
+        rp.atomic_write(small_disk / "splits.json", b"x" * 50_000)
+    (small_disk / "samples").mkdir()
+    with pytest.raises(OSError):
+        writer.commit_sample(small_disk / "samples", "o_0000", np.random.default_rng(0).integers(
+            0, 255, (200, 200, 3), dtype=np.uint8), "{}")
+    assert sorted(p.name for p in small_disk.rglob("*")) == ["filler", "samples"]
+
+
+# ---- batches that share a folder --------------------------------------------------------------
+def test_two_batches_on_one_folder_do_each_row_once(tmp_path, capsys):
+    from ca2t_headless.batch import run_batch
+    rows = 8
+    (tmp_path / "list.csv").write_text("mesh,image\n" + "".join(f"m{k}.obj,p.png\n" for k in range(rows)))
+    out = tmp_path / "out"
+    calls, lock = [], threading.Lock()
+    first_started, second_done = threading.Event(), threading.Event()
+
+    def transfer(mesh, images, glb, **kw):
+        with lock:
+            calls.append((threading.current_thread().name, Path(mesh).name))
+        if threading.current_thread().name == "first" and not first_started.is_set():
+            first_started.set()
+            assert second_done.wait(60)    # hold the first row until the second run is over
+        Path(glb).parent.mkdir(parents=True, exist_ok=True)
+        Path(glb).write_bytes(b"glb")
+        return {"prediction": {}}
+
+    args = SimpleNamespace(out=str(out), batch=str(tmp_path / "list.csv"), shard=None, urdf_frame="blender",
+                           checkpoint=None, device="cpu", points_per_part=0, threshold=0.5, frames=(1, 48),
+                           loop=False, amount=1.0, seed=0)
+    status = {}
+
+    def second():
+        try:
+            status["second"] = run_batch(args, transfer, lambda: None)
+        finally:
+            second_done.set()
+    first = threading.Thread(target=lambda: status.update(first=run_batch(args, transfer, lambda: None)),
+                             name="first")
+    first.start()
+    assert first_started.wait(60)
+    other = threading.Thread(target=second, name="second")
+    other.start()
+    other.join(60)
+    first.join(60)
+    assert status == {"first": 0, "second": 0}
+    assert sorted(m for _, m in calls) == sorted(f"m{k}.obj" for k in range(rows))   # each row once
+    lines = [json.loads(line) for line in (out / "report.jsonl").read_text().splitlines()]
+    assert sorted(e["row"] for e in lines) == list(range(1, rows + 1))                # one line each
+    err = capsys.readouterr().err
+    assert "7 ok, 0 failed, 0 already done, 1 taken by another run" in err
+    assert "1 ok, 0 failed, 7 already done" in err
