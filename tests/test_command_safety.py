@@ -355,3 +355,94 @@ def test_two_batches_on_one_folder_do_each_row_once(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "7 ok, 0 failed, 0 already done, 1 taken by another run" in err
     assert "1 ok, 0 failed, 7 already done" in err
+
+
+# ---- meshes: NaN / inf in every format, side files, folders -------------------------------------
+def _mesh_file(folder: Path, suffix: str, bad=None) -> Path:
+    """A small mesh (tetrahedron) in ``suffix``'s format ("ply-ascii", "stl-ascii" for the text
+    forms); ``bad``: the value put into one coordinate."""
+    import trimesh
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    if bad is not None:
+        v[2, 1] = bad
+    m = trimesh.Trimesh(v, np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]), process=False)
+    kind, _, form = suffix.partition("-")
+    path = folder / f"part.{kind}"
+    with np.errstate(all="ignore"):   # the exporters' normals of a NaN face
+        _export(m, folder, path, kind, form)
+    return path
+
+
+def _export(m, folder, path, kind, form) -> None:
+    if kind == "gltf":
+        for name, blob in m.export(file_type="gltf").items():
+            (folder / ("part.gltf" if name == "model.gltf" else name)).write_bytes(blob)
+    elif kind == "ply":
+        m.export(path, encoding="ascii" if form else "binary")
+    elif kind == "stl":
+        m.export(path, file_type="stl_ascii" if form else "stl")
+    else:
+        m.export(path)
+
+
+MESH_FORMATS = ["ply", "ply-ascii", "stl", "stl-ascii", "glb", "gltf"]
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+@pytest.mark.parametrize("suffix", MESH_FORMATS)
+def test_nan_and_inf_vertices_are_refused_in_every_mesh_format(tmp_path, suffix, bad):
+    from ca2t_core.errors import ObjectFolderError
+    from ca2t_core.formats.mesh_files import check_mesh_numbers
+    good = _mesh_file(tmp_path, suffix)
+    assert check_mesh_numbers(good) is None   # the same file with finite numbers passes
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    with pytest.raises(ObjectFolderError, match=r"vertex 3 is \(0.0 (nan|inf|-inf) 0.0\)"):
+        check_mesh_numbers(_mesh_file(broken, suffix, bad))
+
+
+def test_transfer_refuses_a_nan_ply_in_one_line(tmp_path, capsys):
+    from PIL import Image
+    mesh = _mesh_file(tmp_path, "ply", float("nan"))
+    Image.new("RGB", (64, 64), "grey").save(tmp_path / "p.png")
+    assert main(["transfer", "--mesh", str(mesh), "--image", str(tmp_path / "p.png"),
+                 "--out", str(tmp_path / "o.glb")]) == 1
+    assert "vertex 3 is (0.0 nan 0.0)" in _one_error_line(capsys, "transfer")
+    assert not (tmp_path / "o.glb").exists()
+
+
+def test_transfer_never_writes_over_a_mesh_s_side_files(tmp_path):
+    from PIL import Image
+
+    from ca2t_core.errors import InputError
+    from ca2t_headless.transfer import transfer
+    (tmp_path / "tex").mkdir()
+    Image.new("RGB", (8, 8), "red").save(tmp_path / "tex" / "wood.png")
+    (tmp_path / "cab.mtl").write_text("newmtl wood\nKd 1 1 1\nmap_Kd tex/wood.png\n")
+    (tmp_path / "cab.obj").write_text("mtllib cab.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl wood\nf 1 2 3\n")
+    gltf = _mesh_file(tmp_path, "gltf")
+    Image.new("RGB", (64, 64), "grey").save(tmp_path / "p.png")
+    (tmp_path / "alias.mtl").symlink_to(tmp_path / "cab.mtl")
+    before = _tree(tmp_path)
+    cases = [(tmp_path / "cab.obj", {"json_path": tmp_path / "cab.mtl"}, "cab.mtl"),
+             (tmp_path / "cab.obj", {"json_path": tmp_path / "tex" / "wood.png"}, "wood.png"),
+             (tmp_path / "cab.obj", {"json_path": tmp_path / "alias.mtl"}, "cab.mtl"),
+             (gltf, {"json_path": tmp_path / "gltf_buffer_0.bin"}, "gltf_buffer_0.bin")]
+    for mesh, kw, named in cases:
+        with pytest.raises(InputError, match=f"is --mesh's file {named}, which the input reads"):
+            transfer(mesh, tmp_path / "p.png", tmp_path / "o.glb", **kw)
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("which", ["--mesh", "--image", "--checkpoint"])
+def test_a_folder_given_as_an_input_file_is_named_a_folder(tmp_path, capsys, which):
+    from PIL import Image
+    mesh = _mesh_file(tmp_path, "glb")
+    Image.new("RGB", (64, 64), "grey").save(tmp_path / "p.png")
+    (tmp_path / "folder").mkdir()
+    given = {"--mesh": str(mesh), "--image": str(tmp_path / "p.png"), "--checkpoint": None}
+    given[which] = str(tmp_path / "folder")
+    argv = ["transfer", "--out", str(tmp_path / "o.glb")] + [a for k, v in given.items() if v for a in (k, v)]
+    assert main(argv) == 1
+    line = _one_error_line(capsys, "transfer")
+    assert "is a folder" in line and "does not exist" not in line

@@ -90,3 +90,39 @@ def test_tiny_and_broken_images_are_refused_with_the_reason(tmp_path):
         image_io.load_photo(tmp_path / "text.png")
     with pytest.raises(InputError, match="does not exist"):
         image_io.load_photo(tmp_path / "none.png")
+
+
+def _claimed_png(path, width: int, height: int) -> None:
+    """A PNG of a few hundred bytes whose header claims ``width`` x ``height`` pixels."""
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0))
+                     + chunk(b"IDAT", zlib.compress(b"\0" * 1000)) + chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("width, height", [(100_000, 100_000), (9_000, 9_000)])
+def test_an_image_claiming_too_many_pixels_is_refused_before_decoding(tmp_path, width, height):
+    # 100000 x 100000 trips Pillow's own bomb check; 9000 x 9000 (81 MP) only the project's limit
+    from ca2t_core.data.dataset import load_image
+    _claimed_png(tmp_path / "bomb.png", width, height)
+    for load in (image_io.load_photo, lambda p: load_image(p, 64)):
+        with pytest.raises(InputError, match="more than 80 megapixels; scale it down"):
+            load(tmp_path / "bomb.png")
+
+
+def test_a_folder_as_the_photo_is_named_a_folder(tmp_path):
+    with pytest.raises(InputError, match="is a folder"):
+        image_io.load_photo(tmp_path)
+
+
+def test_a_thin_photo_is_scaled_before_it_is_padded(tmp_path):
+    a = np.full((40, 20_000, 3), 200, np.uint8)
+    a[:, :100] = (0, 0, 255)        # the object at the far left
+    Image.fromarray(a).save(tmp_path / "thin.png")
+    sq = image_io.load_photo(tmp_path / "thin.png")
+    assert sq.shape == (image_io.MAX_SQUARE_SIDE,) * 2 + (3,)   # not a 20000 x 20000 (1.2 GB) square
+    s = image_io.MAX_SQUARE_SIDE
+    rows = sq[s // 2 - 2:s // 2 + 2]    # the photo, 8 pixels high, centred
+    assert (rows[:, 30:] == 200).all(axis=-1).mean() > 0.95
+    assert (rows[:, :15, 2] > 200).all() and (rows[:, :15, 0] < 60).all()   # the object kept its place
+    np.testing.assert_array_equal(sq[0, 0], image_io.BACKGROUND)
