@@ -57,3 +57,27 @@ def test_bad_out_and_empty_objects_are_refused(rendered, tmp_path):
                      cwd=tmp_path)
         assert proc.returncode == 1 and message in proc.stderr, (argv, proc.stderr)
     assert not (tmp_path / "d").exists() and not (rendered / "objs" / "d").exists()
+
+
+def test_objects_that_all_fail_to_load_are_an_error_that_leaves_nothing(rendered, tmp_path):
+    import shutil
+    name = next(p.name for p in (rendered / "objs").iterdir() if p.is_dir())
+    for k in range(2):
+        broken = tmp_path / "broken" / f"{name}_{k}"
+        shutil.copytree(rendered / "objs" / name, broken)
+        (broken / "mobility.urdf").write_text("<robot> not closed")
+    proc = _ca2t("render", "--objects", "broken", "--out", "d", "--per-object", "1", "--seed", "0",
+                 "--resolution", "32", "--use-bpy-module", "--quiet", "--no-masks", cwd=tmp_path)
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 1 and len(lines) == 1, proc.stderr
+    assert lines[0].startswith("ca2t render: error: --objects") and "none of its 2 object folder(s)" in lines[0]
+    assert not (tmp_path / "d").exists()
+
+
+def test_objects_inside_the_folders_the_render_writes_are_refused(rendered, tmp_path):
+    import shutil
+    shutil.copytree(rendered / "objs", tmp_path / "d" / "objects")
+    proc = _ca2t("render", "--objects", "d/objects", "--out", "d", "--per-object", "1", "--seed", "0",
+                 "--use-bpy-module", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 1 and "inside the objects/ folder of --out" in proc.stderr, proc.stderr
+    assert sorted(p.name for p in (tmp_path / "d").iterdir()) == ["objects"]
