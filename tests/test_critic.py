@@ -116,3 +116,44 @@ def test_a_missing_or_broken_critic_file_is_a_weights_error(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(WeightsError, match="not a joint-critic file"):
         Critic.load(bad)
+
+
+def test_critic_rank_adds_the_weighted_mask_score_and_takes_off_the_weighted_prior():
+    """The combined score of a re-ranked hypothesis is its best critic logit + render_weight *
+    mask score - prior_weight * prior, the order follows it, and hypotheses past
+    ``critic_hypotheses`` keep render-and-compare's order after the checked ones."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    from ca2t_core.refinement.refine import DEFAULT_SETTINGS, Hypothesis, critic_rank
+
+    class Counting:    # the k-th drawing scores -k / 100: each hypothesis' best is its first drawing
+        config = SimpleNamespace(size=32)
+
+        def score(self, photo, views):
+            assert photo.shape == (3, 32, 32) and views.shape[1:] == (4, 32, 32)
+            return -0.01 * np.arange(len(views), dtype=np.float64)
+
+    rng = np.random.default_rng(0)
+    points = rng.uniform(-0.5, 0.5, (600, 3))
+    labels = (points[:, 0] > 0.2).astype(np.int64)       # link 1: a slab on the right
+    pose = CameraPose(20.0, 15.0, 0.0, 40.0, 2.5)
+    door = np.array([False, True])
+    joint = MotionParams(REVOLUTE, (0, 0, 1), (0.5, -0.5, 0), 0.8)
+
+    def hyp(render, prior):
+        return Hypothesis(door.copy(), joint, pose, score=0.0, render_score=render, prior=prior)
+    # render-and-compare's order (the critic alone would keep it); the mask and prior terms
+    # (weights 7 and 0.5) decide the new one
+    hyps = [hyp(0.1, 0.0), hyp(0.5, 8.0), hyp(2.0, 0.0), hyp(3.0, 0.0)]
+    settings = dataclasses.replace(DEFAULT_SETTINGS, critic_hypotheses=3)
+    image = np.full((64, 64, 3), 128, np.uint8)
+    ranked = critic_rank(Counting(), image, points, labels, list(hyps), render_weight=7.0, prior_weight=0.5,
+                         settings=settings)
+    checked = ranked[:3]
+    for h in checked:
+        assert h.score == pytest.approx(h.extra["critic"] + 7.0 * h.render_score - 0.5 * h.prior)
+    assert [h.score for h in checked] == sorted((h.score for h in checked), reverse=True)
+    assert ranked[3] is hyps[3] and "critic" not in hyps[3].extra      # past the checked ones: not re-scored
+    # the mask term lifts the third above the first two, the prior term drops the second below the first
+    assert checked[0] is hyps[2] and checked[1] is hyps[0] and checked[2] is hyps[1]

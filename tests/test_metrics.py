@@ -128,3 +128,44 @@ def test_aggregate_keys_subsets_and_empties():
     assert empty["n"] == 0 and all(empty[k] is None for k in METRIC_KEYS if k != "n")
     no_recon = aggregate([SampleResult(5.0, rev(), rev())])
     assert no_recon["chamfer"] is None and no_recon["seg_acc"] is None and no_recon["pose_acc30"] == 1.0
+
+
+# ---- success: each condition on its own --------------------------------------------------------
+def _turned(axis, deg, about=(1.0, 0.0, 0.0)):
+    """``axis`` turned by ``deg`` degrees about ``about``."""
+    from ca2t_core.geometry.motion import rotation_matrix
+    return rotation_matrix(np.asarray(about, float), math.radians(deg)) @ np.asarray(axis, float)
+
+
+def test_joint_matches_checks_each_condition_on_its_own():
+    from ca2t_core.model.metrics import SUCCESS_AXIS_DEG, SUCCESS_ORIGIN, joint_matches
+    gt = rev(origin=(0.3, -0.2, 0.0), mag=1.0)
+    assert joint_matches(rev(origin=(0.3, -0.2, 0.0), mag=0.4), gt)           # magnitude is not scored
+    # type
+    assert not joint_matches(MotionParams("prismatic", gt.axis, gt.origin, 1.0), gt)
+    # axis: within the tolerance, past it, reversed (another motion), reversed with the sign (the same)
+    assert joint_matches(rev(_turned((0, 0, 1), SUCCESS_AXIS_DEG - 1), (0.3, -0.2, 0.0)), gt)
+    assert not joint_matches(rev(_turned((0, 0, 1), SUCCESS_AXIS_DEG + 1), (0.3, -0.2, 0.0)), gt)
+    assert not joint_matches(rev((0, 0, -1), (0.3, -0.2, 0.0), 1.0), gt)
+    assert joint_matches(rev((0, 0, -1), (0.3, -0.2, 0.0), -1.0), gt)
+    # origin: the true one's distance to the predicted line, not to the predicted point
+    assert joint_matches(rev(origin=(0.3, -0.2, 0.7)), gt)                    # along the axis
+    assert joint_matches(rev(origin=(0.3 + SUCCESS_ORIGIN * 0.8, -0.2, 0.0)), gt)
+    assert not joint_matches(rev(origin=(0.3 + SUCCESS_ORIGIN * 1.2, -0.2, 0.0)), gt)
+    # prismatic: the origin is not scored, the direction is
+    assert joint_matches(pri(mag=0.1), MotionParams("prismatic", (0, -1, 0), (0.5, 0.5, 0.5), 0.3))
+    assert not joint_matches(pri((0, 1, 0), 0.1), pri())
+    # a magnitude of 0 counts as positive
+    assert joint_matches(rev(origin=(0.3, -0.2, 0.0), mag=0.0), gt)
+    assert not joint_matches(rev((0, 0, -1), (0.3, -0.2, 0.0), 0.0), gt)
+
+
+def test_is_success_needs_the_exact_set_of_moving_parts_and_the_joint():
+    from ca2t_core.model.metrics import is_success
+    gt = rev(origin=(0.3, -0.2, 0.0))
+    right = np.array([False, True, False])
+    assert is_success(right, right, gt, gt)
+    assert not is_success(np.array([False, True, True]), right, gt, gt)        # one part too many
+    assert not is_success(np.array([False, False, False]), right, gt, gt)      # none
+    assert not is_success(np.array([True, False, False]), right, gt, gt)       # another part
+    assert not is_success(right, right, rev(origin=(0.5, -0.2, 0.0)), gt)      # parts right, joint wrong
