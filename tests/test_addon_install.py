@@ -14,13 +14,19 @@ bpy = pytest.importorskip("bpy")
 import addon_support as S  # noqa: E402
 
 FAKE_PIP = '''
-import sys, time
+import os, sys, time
 mode, pause = sys.argv[1], float(sys.argv[2])
+gate = sys.argv[3] if len(sys.argv) > 3 else None   # go on only once the test creates this file
 print("Looking in indexes: https://download.pytorch.org/whl/cpu", flush=True)
 print("Collecting torch==2.13.0", flush=True)
 time.sleep(0.2)
 print("  Downloading torch-2.13.0+cpu-cp311-cp311-manylinux_2_28_x86_64.whl (190.0 MB)", flush=True)
-time.sleep(pause)
+if gate:
+    end = time.monotonic() + 300
+    while not os.path.exists(gate) and time.monotonic() < end:
+        time.sleep(0.01)
+else:
+    time.sleep(pause)
 if mode == "fail":
     print("ERROR: No matching distribution found for torch==2.13.0", flush=True)
     sys.exit(1)
@@ -42,11 +48,11 @@ def install(tmp_path, monkeypatch):
     monkeypatch.setattr(preferences, "user_site_packages", lambda create=False: str(target))
     monkeypatch.setattr(preferences, "online_access", lambda: True)
 
-    def use(mode="ok", pause=0.2):
+    def use(mode="ok", pause=0.2, gate=None):
         # ensurepip's place: a step that fails and is passed over, as ensurepip may
         monkeypatch.setattr(preferences, "install_commands", lambda t: [
             [sys.executable, "-c", "import sys; sys.exit(3)"],
-            [sys.executable, str(script), mode, str(pause)]])
+            [sys.executable, str(script), mode, str(pause)] + ([str(gate)] if gate else [])])
 
     use()
     yield SimpleNamespace(prefs=preferences, use=use)
@@ -62,15 +68,19 @@ def _poll_until(runner, predicate, timeout=20.0):
     return predicate(runner)
 
 
-def test_runner_goes_from_running_to_done_with_progress(install):
-    install.use("ok", pause=0.5)
+def test_runner_goes_from_running_to_done_with_progress(install, tmp_path):
+    # The stand-in pip holds after "Downloading" until the test lets it go: the running state is
+    # looked at while pip is certainly there, however slow the machine.
+    gate = tmp_path / "go"
+    install.use("ok", gate=gate)
     runner = install.prefs.start_install("unused")
     assert runner.poll() == "running" and runner.pid is not None
-    assert _poll_until(runner, lambda r: "Downloading" in r.status)
+    assert _poll_until(runner, lambda r: "Downloading" in r.status, timeout=120)
     assert runner.running and 0.0 < runner.fraction < 1.0
     seen_fraction = runner.fraction
     assert not bpy.ops.wm.ca2t_install_torch.poll(), "a second install cannot start while one runs"
-    assert _poll_until(runner, lambda r: not r.running)
+    gate.touch()
+    assert _poll_until(runner, lambda r: not r.running, timeout=120)
     assert runner.state == "done" and runner.returncode == 0
     assert runner.fraction == 1.0 > seen_fraction
     assert runner.status.startswith("Successfully installed")

@@ -54,12 +54,18 @@ def test_the_network_runs_on_the_preferred_number_of_threads(files):
     assert 1 <= prefs.threads <= 4
     before = torch.get_num_threads()
     try:
-        prefs.threads = 1
-        obj = S.mesh_object(bpy, S.cabinet().mesh())
-        obj.select_set(True)
-        bpy.context.view_layer.objects.active = obj
         bpy.context.scene.ca2t.image_path = str(files["photo"])
-        assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
-        assert torch.get_num_threads() == 1
+        # Whatever torch was set to before (other test modules set 1 thread at import), the run
+        # takes the preference: two settings, each different from torch's count before the run.
+        for preferred, set_before in ((2, 3), (1, 2)):
+            for other in bpy.context.view_layer.objects:
+                other.select_set(False)
+            obj = S.mesh_object(bpy, S.cabinet().mesh())
+            obj.select_set(True)
+            bpy.context.view_layer.objects.active = obj
+            torch.set_num_threads(set_before)
+            prefs.threads = preferred
+            assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
+            assert torch.get_num_threads() == preferred
     finally:
         torch.set_num_threads(before)

@@ -165,9 +165,51 @@ def test_broken_obj_files_are_refused_with_the_line(inputs, tmp_path, lines, mes
     assert not (tmp_path / "o.glb").exists()
 
 
-def test_valid_obj_passes_the_check(inputs):
+@pytest.mark.parametrize("lines, twin", [
+    # each valid form passes; its twin, one number changed, is refused (so a check that lets
+    # everything through fails here)
+    (["v 0 0 0", "v 1 0 0", "v 0 1 0", "f 1 2 3"], (2, "v 0 nan 0")),
+    (["v 0 0 0 1 0 0", "v 1 0 0 0 1 0", "v 0 1 0 0 0 1", "f 1 2 3"], (1, "v 1 0 inf 0 1 0")),   # vertex colours
+    (["v 0 0 0", "v 1 0 0", "v 0 1 0", "vt 0 0", "vn 0 0 1", "f 1/1/1 2/1/1 3//1"], (5, "f 1/1/1 2/1/1 4//1")),
+    (["v 0 0 0", "v 1 0 0", "v 0 1 0", "f -3 -2 -1"], (3, "f -4 -2 -1")),             # relative indices
+    (["f 1 2 3", "v 0 0 0", "v 1 0 0", "v 0 1 0"], (0, "f 1 2 4")),                   # faces before vertices
+    (["# a comment", "o part", "v 0 0 0", "v 1 0 0", "v 0 1 0", "l 1 2", "f 1 2 3"], (5, "l 1 0")),
+])
+def test_valid_obj_passes_the_check_and_its_broken_twin_does_not(inputs, tmp_path, lines, twin):
     from ca2t_core.formats.objfile import check_obj_numbers
-    check_obj_numbers(inputs["obj"])  # no error on a well-formed file
+    good, bad = tmp_path / "good.obj", tmp_path / "bad.obj"
+    good.write_text("\n".join(lines) + "\n")
+    assert check_obj_numbers(good) is None
+    changed = list(lines)
+    changed[twin[0]] = twin[1]
+    bad.write_text("\n".join(changed) + "\n")
+    with pytest.raises(CA2TError, match=f"bad.obj: line {twin[0] + 1}"):
+        check_obj_numbers(bad)
+
+
+def test_a_full_disk_leaves_no_output(inputs, tmp_path):
+    """A real full disk: a 64 KB tmpfs filled to a few KB (the tests run as root here; skipped,
+    saying so, where none mounts). The places are checked (empty temporaries fit), the writes
+    fail: nothing is left but the filler."""
+    pytest.importorskip("bpy")
+    import shutil
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(disk)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here ({r.stderr.strip() or r.returncode})")
+    try:
+        with open(disk / "filler", "wb") as f:
+            try:
+                f.write(b"\0" * (shutil.disk_usage(disk).free - 4096))
+            except OSError:
+                pass
+        with pytest.raises(CA2TError):
+            _transfer(inputs["obj"], inputs["photo"], disk / "out" / "o.glb", json_path=disk / "out" / "p.json",
+                      urdf=disk / "out" / "urdf", checkpoint=inputs["checkpoint"])
+        assert _listing(disk) == ["filler"]
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
 
 
 @pytest.mark.parametrize("suffix, default", [(".ply", "z"), (".stl", "z"), (".obj", "y"), (".glb", "y")])
