@@ -235,7 +235,7 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
              predictor=None, up="auto", mjcf=None, urdf_frame="blender", refine=True) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
-    Every input and output is checked before any work (see ``ca2t_core.outputs.OutputPlan``); the files are
+    Every input and output is checked before any work (see ``ca2t_core.formats.outputs.OutputPlan``); the files are
     written under temporary names and renamed into place at the end, so a failure leaves none
     of them. Returns a summary: ``body`` / ``part`` object names, ``part_faces``, ``motion``
     (world, as in the JSON), ``prediction`` (the JSON dict) and ``written`` (paths). The scene
@@ -265,7 +265,7 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         raise InputError(f"checkpoint {checkpoint} {where}; pass a file written by `ca2t train`")
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
-    from ca2t_core.outputs import OutputPlan, side_inputs
+    from ca2t_core.formats.outputs import OutputPlan, side_inputs
     plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
                        **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}},
                       reads=side_inputs("--mesh", mesh))

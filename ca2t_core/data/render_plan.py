@@ -629,8 +629,8 @@ def object_files_done(out_dir, name: str) -> bool:
 
 def atomic_write(path, data: bytes) -> None:
     """Write ``data`` to a hidden temporary name next to ``path``, then rename it into place; a
-    failed write (a full disk) removes the temporary (``ca2t_core.outputs.atomic_write``)."""
-    from ..outputs import atomic_write as write
+    failed write (a full disk) removes the temporary (``ca2t_core.formats.outputs.atomic_write``)."""
+    from ..formats.outputs import atomic_write as write
     write(path, data)
 
 

@@ -12,7 +12,7 @@ one-line :class:`~ca2t_core.errors.WeightsError` that says what the file is not 
 torch's own many-line message is not shown.
 
 Saving serialises to memory first, then writes the bytes under a hidden temporary name beside
-the final one and renames it into place (:func:`ca2t_core.outputs.atomic_write`): a full disk or
+the final one and renames it into place (:func:`ca2t_core.formats.outputs.atomic_write`): a full disk or
 a kill leaves the earlier file as it was and no temporary; a write that fails is one
 ``InputError`` line naming the file and the reason. Used by ``ca2t train``, ``ca2t
 train-critic``, the Predictor and the Critic.
@@ -37,7 +37,7 @@ def save_checkpoint(obj, path) -> int:
     size in bytes. Raises ``InputError`` (one line) when it cannot be written."""
     import torch
 
-    from ..outputs import atomic_write
+    from ..formats.outputs import atomic_write
     path = Path(path)
     buf = io.BytesIO()
     torch.save(obj, buf)

@@ -68,9 +68,9 @@ def run(args) -> int:
 
 
 def output_plan(args):
-    """Every place ``ca2t train-critic`` writes, checked before any work (``ca2t_core.outputs``):
+    """Every place ``ca2t train-critic`` writes, checked before any work (``ca2t_core.formats.outputs``):
     the checkpoint, its log and curve, the fp16 export; none may be a file the dataset reads."""
-    from ..outputs import OutputPlan, dataset_reads
+    from ..formats.outputs import OutputPlan, dataset_reads
     out = Path(args.out)
     reads, protected = dataset_reads("--data", args.data)
     plan = OutputPlan({"--data": args.data}, reads, protected)
@@ -423,7 +423,7 @@ def draw_critic_curve(log_path, png_path, size=(900, 420)) -> None:
     d.text((left + 5, top + 5), "joint critic: validation ranking", fill=(90, 90, 90))
     import io
 
-    from ..outputs import atomic_write
+    from ..formats.outputs import atomic_write
     buf = io.BytesIO()
     img.save(buf, "PNG")
     atomic_write(png_path, buf.getvalue())

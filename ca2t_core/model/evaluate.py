@@ -90,7 +90,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
-    from ..outputs import OutputPlan, dataset_reads
+    from ..formats.outputs import OutputPlan, dataset_reads
     # Every output checked before any work, written under a temporary name, renamed at the end.
     reads, protected = dataset_reads("--data", args.data)
     plan = OutputPlan({"--data": args.data, "--checkpoint": args.checkpoint,
@@ -370,7 +370,7 @@ def draw_grid(records: list, path, size: int = 192) -> None:
         d.text((5, y0 + 4), rec["id"], fill=(255, 255, 0))
     import io
 
-    from ..outputs import atomic_write
+    from ..formats.outputs import atomic_write
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     grid.save(buf, "PNG")

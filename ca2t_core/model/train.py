@@ -153,7 +153,7 @@ def draw_loss_curve(log_path, png_path, size=(900, 500)) -> None:
     d.text((left + 5, top + 5), "training loss (log scale)", fill=(90, 90, 90))
     import io
 
-    from ..outputs import atomic_write
+    from ..formats.outputs import atomic_write
     buf = io.BytesIO()
     img.save(buf, "PNG")
     atomic_write(png_path, buf.getvalue())
@@ -299,8 +299,8 @@ def train(args) -> int:
 
 
 def _output_plan(args, out: Path, log_path: Path, png_path: Path):
-    """Every place ``ca2t train`` writes, checked before any work (``ca2t_core.outputs``)."""
-    from ..outputs import OutputPlan, dataset_reads
+    """Every place ``ca2t train`` writes, checked before any work (``ca2t_core.formats.outputs``)."""
+    from ..formats.outputs import OutputPlan, dataset_reads
     reads, protected = dataset_reads("--data", args.data)
     plan = OutputPlan({"--data": args.data, "--init": getattr(args, "init", None)}, reads, protected)
     plan.place("--out", out)

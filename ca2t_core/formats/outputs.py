@@ -30,7 +30,7 @@ import os
 import shutil
 from pathlib import Path
 
-from ca2t_core.errors import InputError
+from ..errors import InputError
 
 
 def _same(a: Path, b: Path) -> bool:
@@ -61,7 +61,7 @@ def side_inputs(option: str, mesh) -> dict:
     """The files importing the mesh ``mesh`` reads besides itself, named for messages."""
     if not mesh:
         return {}
-    from .formats.mesh_files import side_files
+    from .mesh_files import side_files
     return {f"{option}'s file {p.name}": p for p in side_files(mesh)}
 
 
