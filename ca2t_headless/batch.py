@@ -133,6 +133,12 @@ def run_batch(args, transfer, load_predictor) -> int:
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: with --batch this is the folder the results go to, and it "
                          "is a file; give a folder")
+    written = out.resolve() / ".claims"
+    listed = Path(args.batch).resolve()
+    if listed.parent == out.resolve() and listed.name.startswith("report") and listed.suffix == ".jsonl" \
+            or written in listed.parents:
+        raise InputError(f"--batch {args.batch} is a file the batch writes in --out {out}; keep the "
+                         "list elsewhere")
     rows = read_rows(args.batch)[shard[0]::shard[1]]
     out.mkdir(parents=True, exist_ok=True)
     seen = Counter(key for key, _ in report_lines(out))   # lines there before this run

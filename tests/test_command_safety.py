@@ -446,3 +446,15 @@ def test_a_folder_given_as_an_input_file_is_named_a_folder(tmp_path, capsys, whi
     assert main(argv) == 1
     line = _one_error_line(capsys, "transfer")
     assert "is a folder" in line and "does not exist" not in line
+
+
+def test_a_batch_list_that_the_batch_would_write_is_refused(tmp_path):
+    from ca2t_core.errors import InputError
+    from ca2t_headless.batch import run_batch
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "report.jsonl").write_text("mesh,image\n")
+    args = SimpleNamespace(out=str(out), batch=str(out / "report.jsonl"), shard=None)
+    with pytest.raises(InputError, match="is a file the batch writes"):
+        run_batch(args, None, None)
+    assert (out / "report.jsonl").read_text() == "mesh,image\n"
