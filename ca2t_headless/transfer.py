@@ -17,9 +17,11 @@ bpy is imported inside :func:`run` / :func:`transfer` only (``ca2t --help`` stay
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -174,18 +176,62 @@ def import_mesh(bpy, path: str, up: str = "auto"):
     return active
 
 
+_OS_ERROR = re.compile(r"(?:OSError|PermissionError|FileNotFoundError): \[Errno (\d+)\] ([^\n]*)")
+
+
 def _call(op, **kw):
-    """Run an operator; its error report becomes an InputError with the same message."""
-    try:
-        result = op(**kw)
-    except RuntimeError as exc:
-        message = str(exc).strip()
-        for prefix in ("Error: ", "Operator "):
-            if message.startswith(prefix):
-                message = message[len(prefix):]
-        raise InputError(message.strip()) from None
+    """Run an operator; its error report becomes an InputError with the same message.
+
+    An exporter that fails to write (a full disk) raises inside Blender, which prints the
+    traceback and hands it back as the message: that becomes one line naming the system's
+    reason, and the traceback Blender printed meanwhile is dropped. Any other failure's console
+    output is kept (a bug needs its traceback)."""
+    with _stderr_captured() as captured:
+        try:
+            result = op(**kw)
+        except RuntimeError as exc:
+            message = str(exc).strip()
+            written = _OS_ERROR.search(message)
+            if written:
+                captured["drop"] = True
+                raise InputError(f"cannot write the results ({written.group(2).strip()}); nothing was "
+                                 "written") from None
+            for prefix in ("Error: ", "Operator "):
+                if message.startswith(prefix):
+                    message = message[len(prefix):]
+            raise InputError(message.strip()) from None
     if "FINISHED" not in result:
         raise InputError(f"{op.idname_py()} did not finish ({sorted(result)})")
+
+
+@contextlib.contextmanager
+def _stderr_captured():
+    """Collect what is written to file descriptor 2 (Blender's C code writes there too); give it
+    back afterwards unless ``captured["drop"]`` was set."""
+    import tempfile
+    captured = {"drop": False}
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):   # no real stderr (an embedding host): nothing to collect
+        yield captured
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            try:
+                sys.stderr.flush()
+            except ValueError:
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not captured["drop"]:
+                tmp.seek(0)
+                text = tmp.read()
+                if text:
+                    os.write(2, text)
 
 
 def _earlier_urdf(folder: Path) -> bool:
