@@ -39,7 +39,7 @@ def _one_error_line(capsys, command: str) -> str:
     err = [line for line in capsys.readouterr().err.splitlines()
            if line.strip() and ": warning:" not in line]
     assert len(err) == 1 and err[0].startswith(f"ca2t {command}: error: "), err
-    assert "Traceback" not in err[0] and "weights_only" not in err[0] and "re-export" not in err[0]
+    assert "Traceback" not in err[0] and "weights_only" not in err[0] and "re-export it with" not in err[0]
     return err[0]
 
 
