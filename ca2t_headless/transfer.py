@@ -26,8 +26,10 @@ bpy is imported inside :func:`run` / :func:`transfer` only (``ca2t --help`` stay
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import re
 import sys
 import tempfile
 import time
@@ -91,7 +93,8 @@ def load_predictor(args):
     """The Predictor the add-on would load for these options (once, for a batch)."""
     from ca2t_core.model.predictor import Predictor
     if args.checkpoint and not os.path.isfile(str(args.checkpoint)):
-        raise InputError(f"checkpoint {args.checkpoint} does not exist; pass a file written by `ca2t train`")
+        where = "is a folder" if os.path.isdir(str(args.checkpoint)) else "does not exist"
+        raise InputError(f"checkpoint {args.checkpoint} {where}; pass a file written by `ca2t train`")
     return Predictor(checkpoint=args.checkpoint or None, device=args.device,
                      points_per_part=args.points_per_part or None, threshold=args.threshold)
 
@@ -192,18 +195,62 @@ def import_mesh(bpy, path: str, up: str = "auto"):
     return active
 
 
+_OS_ERROR = re.compile(r"(?:OSError|PermissionError|FileNotFoundError): \[Errno (\d+)\] ([^\n]*)")
+
+
 def _call(op, **kw):
-    """Run an operator; its error report becomes an InputError with the same message."""
-    try:
-        result = op(**kw)
-    except RuntimeError as exc:
-        message = str(exc).strip()
-        for prefix in ("Error: ", "Operator "):
-            if message.startswith(prefix):
-                message = message[len(prefix):]
-        raise InputError(message.strip()) from None
+    """Run an operator; its error report becomes an InputError with the same message.
+
+    An exporter that fails to write (a full disk) raises inside Blender, which prints the
+    traceback and hands it back as the message: that becomes one line naming the system's
+    reason, and the traceback Blender printed meanwhile is dropped. Any other failure's console
+    output is kept (a bug needs its traceback)."""
+    with _stderr_captured() as captured:
+        try:
+            result = op(**kw)
+        except RuntimeError as exc:
+            message = str(exc).strip()
+            written = _OS_ERROR.search(message)
+            if written:
+                captured["drop"] = True
+                raise InputError(f"cannot write the results ({written.group(2).strip()}); nothing was "
+                                 "written") from None
+            for prefix in ("Error: ", "Operator "):
+                if message.startswith(prefix):
+                    message = message[len(prefix):]
+            raise InputError(message.strip()) from None
     if "FINISHED" not in result:
         raise InputError(f"{op.idname_py()} did not finish ({sorted(result)})")
+
+
+@contextlib.contextmanager
+def _stderr_captured():
+    """Collect what is written to file descriptor 2 (Blender's C code writes there too); give it
+    back afterwards unless ``captured["drop"]`` was set."""
+    import tempfile
+    captured = {"drop": False}
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):   # no real stderr (an embedding host): nothing to collect
+        yield captured
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            try:
+                sys.stderr.flush()
+            except ValueError:
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not captured["drop"]:
+                tmp.seek(0)
+                text = tmp.read()
+                if text:
+                    os.write(2, text)
 
 
 def _earlier_urdf(folder: Path) -> bool:
@@ -268,10 +315,13 @@ def boxed_photos(images, boxes, folder) -> list:
 
 
 def check_mesh(mesh, up="auto") -> None:
-    """The mesh file exists, has a format Blender imports here, and (OBJ) holds no NaN vertex or
-    dangling face index."""
+    """The mesh file exists, has a format Blender imports here, holds no NaN or infinite vertex
+    (every format: ``formats.mesh_files``) and (OBJ) no dangling face index."""
     path = str(mesh)
     suffix = Path(path).suffix.lower()
+    if os.path.isdir(path):
+        raise InputError(f"mesh file {path} is a folder; pass the object's rest-state mesh file "
+                         f"({', '.join(MESH_SUFFIXES)})")
     if not os.path.isfile(path):
         raise InputError(f"mesh file {path} does not exist; pass the object's rest-state mesh "
                          f"({', '.join(MESH_SUFFIXES)})")
@@ -279,9 +329,8 @@ def check_mesh(mesh, up="auto") -> None:
         raise InputError(f"{path}: unsupported mesh format {suffix!r}; use one of {', '.join(MESH_SUFFIXES)}")
     if suffix in (".glb", ".gltf") and up == "z":
         raise InputError("--up z: glTF files are +Y up by the format's definition; leave --up out")
-    if suffix == ".obj":
-        from ca2t_core.formats.objfile import check_obj_numbers
-        check_obj_numbers(path)
+    from ca2t_core.formats.mesh_files import check_mesh_numbers
+    check_mesh_numbers(path)
 
 
 def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, device="cpu",
@@ -290,7 +339,7 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
              boxes=None, preview=None) -> dict:
     """The headless add-on path in the current ``bpy`` session (reset to an empty scene first).
 
-    Every input and output is checked before any work (see ``outputs.OutputPlan``); the files are
+    Every input and output is checked before any work (see ``ca2t_core.formats.outputs.OutputPlan``); the files are
     written under temporary names and renamed into place at the end, so a failure leaves none
     of them. Returns a summary: ``body`` / ``part`` object names, ``part_faces``, ``motion``
     (world, as in the JSON), ``prediction`` (the JSON dict) and ``written`` (paths). The scene
@@ -313,18 +362,22 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     check_settings(points_per_part, threshold, frames, amount, up)
     check_mesh(mesh, up)
     for image in images:
+        if os.path.isdir(str(image)):
+            raise InputError(f"image {image} is a folder; pass the photo file of the object with its part moved")
         if not os.path.isfile(str(image)):
             raise InputError(f"image {image} does not exist; pass the photo of the object with its part moved")
     if checkpoint and not os.path.isfile(str(checkpoint)):
-        raise InputError(f"checkpoint {checkpoint} does not exist; pass a file written by `ca2t train`")
+        where = "is a folder" if os.path.isdir(str(checkpoint)) else "does not exist"
+        raise InputError(f"checkpoint {checkpoint} {where}; pass a file written by `ca2t train`")
     boxes = check_boxes(images, boxes)
     if not str(out).lower().endswith(".glb"):
         raise InputError(f"--out {out}: the animated result is written as glTF binary; name it *.glb")
     if preview and not str(preview).lower().endswith(".png"):
         raise InputError(f"--preview {preview}: the preview is written as PNG; name it *.png")
-    from .outputs import OutputPlan
+    from ca2t_core.formats.outputs import OutputPlan, side_inputs
     plan = OutputPlan({"--mesh": mesh, "--checkpoint": checkpoint,
-                       **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}})
+                       **{"--image" + (f" {k + 1}" if k else ""): im for k, im in enumerate(images)}},
+                      reads=side_inputs("--mesh", mesh))
     scratch = tempfile.TemporaryDirectory(prefix="ca2t_box_") if any(b is not None for b in boxes) else nullcontext()
     with plan, scratch as scratch_dir:  # any error from here on removes every temporary and folder made
         out_tmp = plan.file("--out", out)
