@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import WeightsError
 from ..geometry.camera import CameraPose
 from ..refinement.hypothesis_view import Window, object_window, photo_view
 from ..refinement.render_compare import splat_winners
@@ -188,24 +187,14 @@ class PartMaskEstimator:
 
     @classmethod
     def load(cls, path=None) -> PartMaskEstimator:
-        import torch
+        from .checkpoints import load_checkpoint, load_state
         path = Path(path) if path else DEFAULT_MASK_WEIGHTS
-        if not path.is_file():
-            raise WeightsError(f"no part-mask weights at {path}: train them with `ca2t train-mask --data DIR "
-                               f"--out {path.name}`")
-        try:
-            ck = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user problem
-            raise WeightsError(f"{path}: not a readable part-mask file") from exc
-        if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
-            raise WeightsError(f"{path}: not a part-mask file (no model/config)")
+        fix = "train one with `ca2t train-mask --data DIR --out FILE` (a training checkpoint or its --export-fp16)"
+        ck = load_checkpoint(path, "a part-mask estimator file", fix)
         config = MaskNetConfig.from_dict(ck["config"])
         model = build_mask_net(config)
         state = {k: (v.float() if v.is_floating_point() else v) for k, v in ck["model"].items()}
-        try:
-            model.load_state_dict(state)
-        except RuntimeError as exc:
-            raise WeightsError(f"{path}: weights do not match this version's part-mask estimator") from exc
+        load_state(model, state, path, "the part-mask estimator", fix)
         return cls(model, config, path, ck.get("record"))
 
     def logits(self, photos, drawings) -> np.ndarray:

@@ -77,6 +77,26 @@ def run(args) -> int:
     return 0
 
 
+def output_plan(args):
+    """Every place ``ca2t train-mask`` writes, checked before any work (``ca2t_core.formats.outputs``):
+    the checkpoint, its log and curve, the fp16 export; none may be a file a dataset reads."""
+    from ..formats.outputs import OutputPlan, dataset_reads
+    out = Path(args.out)
+    reads, protected = {}, {}
+    for k, root in enumerate(list(args.data) + ([args.val] if args.val else [])):
+        r, p = dataset_reads(f"--data {k + 1}" if k < len(args.data) else "--val", root)
+        reads.update(r)
+        protected.update(p)
+    plan = OutputPlan({f"--data {k + 1}": root for k, root in enumerate(args.data)} | {"--val": args.val},
+                      reads, protected)
+    plan.place("--out", out)
+    plan.place("--out's log", out.with_name(out.stem + ".log.jsonl"))
+    plan.place("--out's curve", out.with_name(out.stem + ".curve.png"))
+    if args.export_fp16:
+        plan.place("--export-fp16", args.export_fp16)
+    return plan
+
+
 def inference_like_pose(pose: CameraPose, rng: np.random.Generator) -> CameraPose:
     """``pose`` moved by an error like the inference camera's (:data:`POSE_ERROR_SCALES`); with
     :data:`GUESS_SHARE` the predictor's fov and framing distance, else the true ones jittered."""
@@ -216,34 +236,38 @@ def _dataset(root, ids):
     return RenderedDataset(root, cfg, ids, progress=True)
 
 
-def _atomic_save(obj, path: Path) -> None:
-    import torch
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def export_fp16(checkpoint: dict, path) -> int:
     """Shippable fp16 weights of a training checkpoint; returns the file size in bytes."""
+    from .checkpoints import save_checkpoint
     state = {k: (v.half() if v.is_floating_point() else v) for k, v in checkpoint["model"].items()}
-    path = Path(path)
-    _atomic_save({"format": MASK_FORMAT, "config": checkpoint["config"], "model": state,
-                  "record": checkpoint.get("record", {})}, path)
-    return path.stat().st_size
+    return save_checkpoint({"format": MASK_FORMAT, "config": checkpoint["config"], "model": state,
+                            "record": checkpoint.get("record", {})}, path)
 
 
 def train_mask(args) -> None:
+    """The whole ``ca2t train-mask`` run; on any failure before the first checkpoint of a new
+    run, nothing of it is left (no log, no curve)."""
+    out = Path(args.out)
+    plan = output_plan(args)
+    resumed = bool(args.resume and out.is_file())
+    try:
+        _train_mask(args, resumed)
+    except BaseException:
+        if not resumed and not out.exists():
+            from .checkpoints import remove_if_unused
+            remove_if_unused(out.with_name(out.stem + ".log.jsonl"), out.with_name(out.stem + ".curve.png"))
+        plan.discard()
+        raise
+
+
+def _train_mask(args, resumed: bool) -> None:
     import torch
     from tqdm import tqdm
 
     from ..data.dataset import list_sample_ids, present_samples
+    from .checkpoints import load_checkpoint, load_state, save_checkpoint
     torch.set_num_threads(max(1, int(args.threads)))
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     roots = list(args.data)
     train_ids = {root: present_samples(root, "o_split", "train", "ca2t train-mask")[0] for root in roots}
     if args.val:
@@ -255,19 +279,16 @@ def train_mask(args) -> None:
     model = build_mask_net(config)
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     state = {"step": 0, "seconds": 0.0, "runs": 0}
-    if args.resume and out.is_file():
-        try:
-            ck = torch.load(out, map_location="cpu", weights_only=True)
-        except Exception as exc:  # noqa: BLE001 - any unreadable file is the same user problem
-            raise InputError(f"{out}: not a readable part-mask training checkpoint") from exc
-        if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-            raise InputError(f"{out}: not a part-mask training checkpoint; --resume needs the file "
-                             "`ca2t train-mask --out` wrote")
+    if resumed:
+        fix = "--resume needs the file `ca2t train-mask --out` wrote; leave out --resume to start afresh"
+        ck = load_checkpoint(out, "a part-mask training checkpoint", fix, keys=("format",))
+        if ck.get("format") != CHECKPOINT_FORMAT:
+            raise InputError(f"{out} is not a part-mask training checkpoint; {fix}")
         config = MaskNetConfig.from_dict(ck["config"])
         model = build_mask_net(config)
-        model.load_state_dict(ck["model"])
+        load_state(model, ck["model"], out, "the estimator in the checkpoint", fix)
         opt = torch.optim.Adam(model.parameters(), lr=args.lr)
-        opt.load_state_dict(ck["optimizer"])
+        load_state(opt, ck["optimizer"], out, "the optimizer state in the checkpoint", fix)
         state = dict(ck["state"])
     for g in opt.param_groups:
         g["lr"] = args.lr
@@ -300,7 +321,7 @@ def train_mask(args) -> None:
                   "train_images": n_train, **state.get("val", {})}
         ck = {"format": CHECKPOINT_FORMAT, "model": model.state_dict(), "optimizer": opt.state_dict(),
               "state": state, "config": config.to_dict(), "record": record}
-        _atomic_save(ck, out)
+        save_checkpoint(ck, out)
         return ck
 
     def validate():
