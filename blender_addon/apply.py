@@ -513,7 +513,7 @@ def plan_split(source: SourceMesh, prediction) -> SplitPlan:
     poly_parts = plan.polygon_parts(source.tri_polygon, tri_parts, source.tri_area, source.n_polygons)
     labels = None
     if getattr(prediction, "hypotheses", None):
-        from .hypotheses import hypothesis_labels
+        from .hypothesis_words import hypothesis_labels
         labels = hypothesis_labels(source.vertices, source.triangles, tri_parts,
                                    [h.to_dict() if hasattr(h, "to_dict") else h for h in prediction.hypotheses],
                                    prediction.normalization, getattr(source, "candidate_names", ()))

@@ -33,7 +33,9 @@ SLOW_FILES = {
     "test_demo_example.py", "test_evaluate.py", "test_extension_install.py", "test_extension_manifest.py",
     "test_extension_old_blender.py", "test_extension_unregister.py", "test_five_joints.py", "test_joints.py",
     "test_predictor.py", "test_render.py", "test_render_safety.py", "test_train.py", "test_transfer.py",
-    "test_transfer_preview.py", "test_transfer_safety.py",
+    "test_transfer_preview.py", "test_transfer_safety.py", "test_addon_edit_mode.py", "test_addon_gltf_scale.py",
+    "test_addon_labels_and_reports.py", "test_addon_linked.py", "test_addon_render_modifiers.py",
+    "test_addon_selected_parts.py", "test_addon_transfer_again.py", "test_user_blender.py",
 }
 
 
