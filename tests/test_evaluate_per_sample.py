@@ -108,22 +108,25 @@ def test_per_sample_lines_report_the_failure_of_samples_built_to_fail(trained, t
     assert len(lines) == len(truths)
     for line, (sid, moving, gt), (reason, rank) in zip(lines, truths, expected):
         assert tuple(line) == ev.PER_SAMPLE_KEYS
-        assert line["id"] == sid and line["true_type"] == gt.type
+        assert {"id", "object", "link", "gt_type", "pred_type", "axis_deg", "origin_line", "rot_err", "part_right",
+                "first_success", "failure", "part_mask_iou"} <= set(line)        # the conventions' form
+        assert line["rot_err"] >= 0.0
+        assert line["id"] == sid and line["gt_type"] == gt.type
         assert line["failure"] == reason, sid
-        assert line["success_rank"] == rank, sid
-        assert line["parts_right"] == (reason != "part")
+        assert line["first_success"] == rank, sid
+        assert line["part_right"] == (reason != "part")
         assert line["part_mask_iou"] is None          # the synthetic set has no label masks
         if reason == "hinge_line":
-            assert line["hinge_line_distance"] == pytest.approx(0.2, abs=1e-3) and line["axis_error_deg"] < 1e-3
+            assert line["origin_line"] == pytest.approx(0.2, abs=1e-3) and line["axis_deg"] < 1e-3
         if reason == "axis":
-            assert line["axis_error_deg"] == pytest.approx(30.0, abs=0.01)
+            assert line["axis_deg"] == pytest.approx(30.0, abs=0.01)
         if reason == "type":
-            assert line["pred_type"] != line["true_type"] and line["hinge_line_distance"] is None
+            assert line["pred_type"] != line["gt_type"] and line["origin_line"] is None
     reasons = {r for r, _ in expected}
     assert {"hinge_line", "part", "type", "axis", None} <= reasons, "every reason is built at least once"
     row = json.loads(table_file.read_text())["ca2t"]
     assert row["success"] == pytest.approx(np.mean([line["failure"] is None for line in lines]))
-    assert row["success_top3"] == pytest.approx(np.mean([line["success_rank"] is not None for line in lines]))
+    assert row["success_top3"] == pytest.approx(np.mean([line["first_success"] is not None for line in lines]))
 
 
 def _with_label_masks(data_dir, tmp_path):

@@ -21,10 +21,11 @@ every photo by flat grey: a model that reads the image falls to about FreqMot th
 runs on ``--batch-size`` samples at once; refinement (``--refine-mode``, default the
 Predictor's: snap + render-and-compare) runs per sample after it.
 
-``--per-sample FILE.jsonl``: one JSON line per sample (:data:`PER_SAMPLE_KEYS`): its id, object
-and moving link, the true and the predicted type, the first answer's axis error (degrees) and
-hinge-line distance, whether its moving parts are right, the rank (1-10) of the first successful
-hypothesis or null, the first answer's failure reason (``metrics.failure_reason``: "part",
+``--per-sample FILE.jsonl``: one JSON line per sample (:data:`PER_SAMPLE_KEYS`, the form of
+``docs/conventions.md``): its id, object and moving link, the true and the predicted type, the
+first answer's axis error (degrees) and hinge-line distance (null unless both are revolute), its
+camera's rotation error (degrees), whether its moving parts are right, the rank (1-10) of the
+first successful hypothesis or null, the first answer's failure reason (``metrics.failure_reason``: "part",
 "type", "axis", "hinge_line" or null) and the IoU of the model's moving-part mask with the label
 mask (null without one). Written once at the end, under a temporary name renamed into place.
 
@@ -66,8 +67,9 @@ HIGHER_IS_BETTER = {"pose_acc30", "type_acc", "seg_acc", "f1_01", "part_acc"}
 GREY = 128  # the flat image of --image-ablation grey
 ORACLES = ("camera", "masks", "part", "box", "object")
 SUCCESS_KEYS = ("success", "success_top3", "success_top10", "candidate_recall")
-PER_SAMPLE_KEYS = ("id", "object", "link", "true_type", "pred_type", "axis_error_deg", "hinge_line_distance",
-                   "parts_right", "success_rank", "failure", "part_mask_iou")
+# The keys of docs/conventions.md (the stable form other tools read).
+PER_SAMPLE_KEYS = ("id", "object", "link", "gt_type", "pred_type", "axis_deg", "origin_line", "rot_err",
+                   "part_right", "first_success", "failure", "part_mask_iou")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -323,10 +325,10 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                     axis_err, hinge = joint_errors(first, gt)
                     per_sample.append({
                         "id": data.ids[i], "object": meta.get("object"), "link": meta.get("link"),
-                        "true_type": gt.type, "pred_type": first.type, "axis_error_deg": round(axis_err, 3),
-                        "hinge_line_distance": None if hinge is None else round(hinge, 4),
-                        "parts_right": bool(np.array_equal(np.asarray(first_mov, bool), data.moving_links[i])),
-                        "success_rank": next((r + 1 for r, h in enumerate(hits) if h), None),
+                        "gt_type": gt.type, "pred_type": first.type, "axis_deg": round(axis_err, 3),
+                        "origin_line": None if hinge is None else round(hinge, 4), "rot_err": round(err, 3),
+                        "part_right": bool(np.array_equal(np.asarray(first_mov, bool), data.moving_links[i])),
+                        "first_success": next((r + 1 for r, h in enumerate(hits) if h), None),
                         "failure": failure_reason(first_mov, data.moving_links[i], first, gt),
                         "part_mask_iou": None if part_iou is None else round(part_iou, 4)})
             if i in keep_at:
