@@ -29,7 +29,8 @@ from pathlib import Path
 
 from ..errors import InputError, WeightsError
 
-__all__ = ["load_checkpoint", "load_state", "remove_if_unused", "save_checkpoint"]
+__all__ = ["load_checkpoint", "load_state", "remove_if_unused", "run_leaving_nothing", "save_checkpoint",
+           "trainer_outputs"]
 
 
 def save_checkpoint(obj, path) -> int:
@@ -127,3 +128,38 @@ def remove_if_unused(*paths) -> None:
             os.unlink(p)
         except OSError:
             pass
+
+
+def trainer_outputs(datasets: dict, out, export_fp16=None):
+    """The ``OutputPlan`` of a trainer (``train-critic``, ``train-mask``): ``datasets`` option ->
+    rendered dataset folder (their files are inputs), ``out`` the checkpoint, with its
+    ``<stem>.log.jsonl`` and ``<stem>.curve.png`` beside it, and the fp16 export; every place is
+    checked before any work."""
+    from ..formats.outputs import OutputPlan, dataset_reads
+    out = Path(out)
+    reads, protected = {}, {}
+    for option, root in datasets.items():
+        r, p = dataset_reads(option, root)
+        reads.update(r)
+        protected.update(p)
+    plan = OutputPlan(dict(datasets), reads, protected)
+    plan.place("--out", out)
+    plan.place("--out's log", out.with_name(out.stem + ".log.jsonl"))
+    plan.place("--out's curve", out.with_name(out.stem + ".curve.png"))
+    if export_fp16:
+        plan.place("--export-fp16", export_fp16)
+    return plan
+
+
+def run_leaving_nothing(train, out, resume: bool, plan) -> None:
+    """``train(resumed)`` for a trainer whose checkpoint is ``out``: on any failure before the
+    first checkpoint of a new run, nothing of it is left (no log, no curve, no folder made)."""
+    out = Path(out)
+    resumed = bool(resume and out.is_file())
+    try:
+        train(resumed)
+    except BaseException:
+        if not resumed and not out.exists():
+            remove_if_unused(out.with_name(out.stem + ".log.jsonl"), out.with_name(out.stem + ".curve.png"))
+        plan.discard()
+        raise

@@ -70,16 +70,8 @@ def run(args) -> int:
 def output_plan(args):
     """Every place ``ca2t train-critic`` writes, checked before any work (``ca2t_core.formats.outputs``):
     the checkpoint, its log and curve, the fp16 export; none may be a file the dataset reads."""
-    from ..formats.outputs import OutputPlan, dataset_reads
-    out = Path(args.out)
-    reads, protected = dataset_reads("--data", args.data)
-    plan = OutputPlan({"--data": args.data}, reads, protected)
-    plan.place("--out", out)
-    plan.place("--out's log", out.with_name(out.stem + ".log.jsonl"))
-    plan.place("--out's curve", out.with_name(out.stem + ".curve.png"))
-    if args.export_fp16:
-        plan.place("--export-fp16", args.export_fp16)
-    return plan
+    from .checkpoints import trainer_outputs
+    return trainer_outputs({"--data": args.data}, args.out, args.export_fp16)
 
 
 # ---- hypotheses of one training image --------------------------------------------------------
@@ -257,17 +249,8 @@ def validate(model, groups: list) -> dict:
 def train_critic(args) -> None:
     """The whole ``ca2t train-critic`` run; on any failure before the first checkpoint of a new
     run, nothing of it is left (no log, no folder made for it)."""
-    out = Path(args.out)
-    plan = output_plan(args)
-    resumed = bool(args.resume and out.is_file())
-    try:
-        _train_critic(args, resumed)
-    except BaseException:
-        if not resumed and not out.exists():
-            from .checkpoints import remove_if_unused
-            remove_if_unused(out.with_name(out.stem + ".log.jsonl"), out.with_name(out.stem + ".curve.png"))
-        plan.discard()
-        raise
+    from .checkpoints import run_leaving_nothing
+    run_leaving_nothing(lambda resumed: _train_critic(args, resumed), args.out, args.resume, output_plan(args))
 
 
 def _train_critic(args, resumed: bool) -> None:

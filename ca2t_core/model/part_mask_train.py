@@ -80,21 +80,11 @@ def run(args) -> int:
 def output_plan(args):
     """Every place ``ca2t train-mask`` writes, checked before any work (``ca2t_core.formats.outputs``):
     the checkpoint, its log and curve, the fp16 export; none may be a file a dataset reads."""
-    from ..formats.outputs import OutputPlan, dataset_reads
-    out = Path(args.out)
-    reads, protected = {}, {}
-    for k, root in enumerate(list(args.data) + ([args.val] if args.val else [])):
-        r, p = dataset_reads(f"--data {k + 1}" if k < len(args.data) else "--val", root)
-        reads.update(r)
-        protected.update(p)
-    plan = OutputPlan({f"--data {k + 1}": root for k, root in enumerate(args.data)} | {"--val": args.val},
-                      reads, protected)
-    plan.place("--out", out)
-    plan.place("--out's log", out.with_name(out.stem + ".log.jsonl"))
-    plan.place("--out's curve", out.with_name(out.stem + ".curve.png"))
-    if args.export_fp16:
-        plan.place("--export-fp16", args.export_fp16)
-    return plan
+    from .checkpoints import trainer_outputs
+    datasets = {f"--data {k + 1}": root for k, root in enumerate(args.data)}
+    if args.val:
+        datasets["--val"] = args.val
+    return trainer_outputs(datasets, args.out, args.export_fp16)
 
 
 def inference_like_pose(pose: CameraPose, rng: np.random.Generator) -> CameraPose:
@@ -247,17 +237,8 @@ def export_fp16(checkpoint: dict, path) -> int:
 def train_mask(args) -> None:
     """The whole ``ca2t train-mask`` run; on any failure before the first checkpoint of a new
     run, nothing of it is left (no log, no curve)."""
-    out = Path(args.out)
-    plan = output_plan(args)
-    resumed = bool(args.resume and out.is_file())
-    try:
-        _train_mask(args, resumed)
-    except BaseException:
-        if not resumed and not out.exists():
-            from .checkpoints import remove_if_unused
-            remove_if_unused(out.with_name(out.stem + ".log.jsonl"), out.with_name(out.stem + ".curve.png"))
-        plan.discard()
-        raise
+    from .checkpoints import run_leaving_nothing
+    run_leaving_nothing(lambda resumed: _train_mask(args, resumed), args.out, args.resume, output_plan(args))
 
 
 def _train_mask(args, resumed: bool) -> None:
