@@ -805,6 +805,17 @@ def result_objects(body) -> list:
     return [o for o in dict.fromkeys(objects) if o is not None and _alive(o) and o.name in bpy.data.objects]
 
 
+def _remove_with_its_data(obj) -> None:
+    """Remove ``obj`` and, when nothing else uses them, its mesh and its action."""
+    data = obj.data
+    action = obj.animation_data.action if obj.animation_data else None
+    bpy.data.objects.remove(obj)
+    if data is not None and data.users == 0:
+        bpy.data.meshes.remove(data)
+    if action is not None and action.users == 0:
+        bpy.data.actions.remove(action)
+
+
 def revert(body) -> None:
     """Rejoin: delete the part and the arrow, give ``body`` back its original mesh and modifiers."""
     r = body.ca2t
@@ -814,13 +825,7 @@ def revert(body) -> None:
     for obj in dict.fromkeys(o for o in objects if o is not None):  # every joint's, once each
         if obj.name not in bpy.data.objects:
             continue
-        data = obj.data
-        action = obj.animation_data.action if obj.animation_data else None
-        bpy.data.objects.remove(obj)
-        if data is not None and data.users == 0:
-            bpy.data.meshes.remove(data)
-        if action is not None and action.users == 0:
-            bpy.data.actions.remove(action)
+        _remove_with_its_data(obj)
     if r.original_mesh is not None:
         baked = body.data
         body.data = r.original_mesh
@@ -958,13 +963,7 @@ def discard_aside(aside: SetAside | None) -> None:
     for obj, _ in aside.objects:
         if not _alive(obj):
             continue
-        data = obj.data
-        action = obj.animation_data.action if obj.animation_data else None
-        bpy.data.objects.remove(obj)
-        if data is not None and data.users == 0:
-            bpy.data.meshes.remove(data)
-        if action is not None and action.users == 0:
-            bpy.data.actions.remove(action)
+        _remove_with_its_data(obj)
     if _alive(aside.data) and aside.data.users == 0:
         bpy.data.meshes.remove(aside.data)
 
