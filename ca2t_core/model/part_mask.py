@@ -34,7 +34,7 @@ from ..refinement.render_compare import splat_winners
 
 __all__ = ["DEFAULT_MASK_WEIGHTS", "DRAWING_CHANNELS", "MASK_CHANNELS", "MASK_FORMAT", "MASK_SIZE",
            "MaskMaps", "MaskNetConfig", "PartMaskEstimator", "build_mask_net", "draw_rest", "estimator_inputs",
-           "from_window"]
+           "from_window", "rest_winners"]
 
 DEFAULT_MASK_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "part_mask.pt"
 MASK_FORMAT = "ca2t-part-mask/1"
@@ -44,6 +44,14 @@ MASK_CHANNELS = ("object", "moving", "vacated")
 DRAW_SPLAT = 1     # a 2 x 2 pixel square per point at MASK_SIZE (as the critic's drawings)
 
 
+def rest_winners(points, pose: CameraPose, size: int = MASK_SIZE, window: Window = Window()):
+    """((size, size) int64 index of the rest-state point (N, 3) nearest the camera at each pixel,
+    -1 off the object; (N,) depths) of ``points`` seen by ``pose`` in ``window``."""
+    uv, depth = pose.project(np.asarray(points, dtype=np.float64).reshape(-1, 3), 1, 1)
+    uv = (uv - np.array([window.u0, window.v0])) * (size / window.side)
+    return splat_winners(uv, depth.astype(np.float32), size, DRAW_SPLAT), depth
+
+
 def draw_rest(points, labels, pose: CameraPose, size: int = MASK_SIZE, window: Window = Window()) -> np.ndarray:
     """(3, size, size) float32 :data:`DRAWING_CHANNELS` of rest-state ``points`` (N, 3,
     normalized) with candidate-part ids ``labels`` (N,) int seen by ``pose`` in ``window``:
@@ -51,9 +59,7 @@ def draw_rest(points, labels, pose: CameraPose, size: int = MASK_SIZE, window: W
     part differs from a neighbour's (4-neighbourhood, both on the object)."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     lab = np.asarray(labels).reshape(-1)
-    uv, depth = pose.project(pts, 1, 1)
-    uv = (uv - np.array([window.u0, window.v0])) * (size / window.side)
-    winner = splat_winners(uv, depth.astype(np.float32), size, DRAW_SPLAT)
+    winner, depth = rest_winners(pts, pose, size, window)
     on = winner >= 0
     at = np.where(on, winner, 0)
     out = np.zeros((3, size, size), np.float32)

@@ -153,11 +153,8 @@ class MaskSampler:
 
 def _visible_part(points, moving, pose: CameraPose, size: int, window: Window) -> np.ndarray:
     """(size, size) bool: pixels whose nearest rest-state point is one of ``moving`` (N,) bool."""
-    from ..refinement.render_compare import splat_winners
-    from .part_mask import DRAW_SPLAT
-    uv, depth = pose.project(points, 1, 1)
-    uv = (uv - np.array([window.u0, window.v0])) * (size / window.side)
-    winner = splat_winners(uv, depth.astype(np.float32), size, DRAW_SPLAT)
+    from .part_mask import rest_winners
+    winner, _ = rest_winners(points, pose, size, window)
     return (winner >= 0) & np.asarray(moving, bool)[np.where(winner >= 0, winner, 0)]
 
 
