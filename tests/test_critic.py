@@ -130,6 +130,9 @@ def test_critic_rank_adds_the_weighted_mask_score_and_takes_off_the_weighted_pri
     class Counting:    # the k-th drawing scores -k / 100: each hypothesis' best is its first drawing
         config = SimpleNamespace(size=32)
 
+        def photo(self, image, points, labels, pose, window):
+            return photo_view(image, 32, window)
+
         def score(self, photo, views):
             assert photo.shape == (3, 32, 32) and views.shape[1:] == (4, 32, 32)
             return -0.01 * np.arange(len(views), dtype=np.float64)
@@ -157,3 +160,72 @@ def test_critic_rank_adds_the_weighted_mask_score_and_takes_off_the_weighted_pri
     assert ranked[3] is hyps[3] and "critic" not in hyps[3].extra      # past the checked ones: not re-scored
     # the mask term lifts the third above the first two, the prior term drops the second below the first
     assert checked[0] is hyps[2] and checked[1] is hyps[0] and checked[2] is hyps[1]
+
+
+def _random_estimator(seed=0):
+    import torch
+
+    from ca2t_core.model.part_mask import MaskNetConfig, PartMaskEstimator, build_mask_net
+    torch.manual_seed(seed)
+    return PartMaskEstimator(build_mask_net(MaskNetConfig()), MaskNetConfig())
+
+
+def test_a_critic_widened_for_mask_channels_scores_as_before_until_trained():
+    """``widened_state`` gives the new mask inputs zero weights: on the example, the widened
+    critic reading the photo and an estimator's maps scores every hypothesis exactly as the
+    shipped critic reading the photo alone; the maps it reads are the estimator's, in the
+    critic's window."""
+    import dataclasses
+
+    from ca2t_core.model.critic import _build, critic_photo, widened_state
+    from ca2t_core.model.part_mask import estimator_inputs
+    shipped = Critic.load()
+    wide_config = dataclasses.replace(shipped.config, mask_channels=("moving", "vacated"))
+    model = _build(wide_config)
+    model.load_state_dict(widened_state(shipped.model.state_dict(), shipped.config, wide_config))
+    wide = Critic(model, wide_config)
+    wide.estimator = _random_estimator()
+    image, pts, door, truth, pose = example_scene()
+    labels = door.astype(np.int64)
+    window = object_window(pts, pose)
+    photo = wide.photo(image, pts, labels, pose, window)
+    assert photo.shape == (5, 64, 64)
+    assert np.array_equal(photo[:3], photo_view(image, window=window))
+    _, p, d = estimator_inputs(image, pts, labels, pose, 64, window)
+    expected = 1 / (1 + np.exp(-wide.estimator.logits(p[None], d[None])[0]))
+    assert np.allclose(photo[3:], expected[[1, 2]], atol=1e-6)
+    assert np.array_equal(photo, critic_photo(image, pts, labels, pose, window, wide_config, wide.estimator))
+    views = np.stack([draw_hypothesis(pts, door, MotionParams(truth.type, truth.axis, truth.origin, m), pose,
+                                      window=window) for m in (0.3, 0.9, 1.4)])
+    assert np.allclose(wide.score(photo, views), shipped.score(photo[:3], views), atol=1e-5)
+    wide.estimator = None     # a critic that reads masks, without an estimator: refused with the reason
+    from ca2t_core.errors import WeightsError
+    with pytest.raises(WeightsError, match="estimator"):
+        wide.photo(image, pts, labels, pose, window)
+
+
+def test_train_critic_with_mask_channels_starts_from_a_critic_and_resumes_only_with_them(tmp_path):
+    import torch
+
+    from ca2t_core.cli import main
+    from ca2t_core.model.part_mask_train import export_fp16
+    data = make_dataset(tmp_path / "data", n_objects=6, views=3, resolution=64)
+    est = _random_estimator(1)
+    masks = tmp_path / "masks.pt"
+    export_fp16({"model": est.model.state_dict(), "config": est.config.to_dict()}, masks)
+    out = tmp_path / "critic.pt"
+    base = ["train-critic", "--data", str(data), "--out", str(out), "--no-progress", "--threads", "1"]
+    args = base + ["--mask-estimator", str(masks), "--mask-channels", "moving", "vacated"]
+    assert main(args + ["--max-steps", "2", "--init", str(DEFAULT_CRITIC_WEIGHTS), "--lr", "0.0003"]) == 0
+    ck = torch.load(out, map_location="cpu", weights_only=False)
+    assert ck["config"]["mask_channels"] == ["moving", "vacated"]
+    assert ck["model"]["features.0.weight"].shape[1] == 3 + 2 + 4
+    shipped = Critic.load()
+    w, w0 = ck["model"]["features.0.weight"], shipped.model.state_dict()["features.0.weight"]
+    assert torch.allclose(w[:, :3], w0[:, :3], atol=0.02) and torch.allclose(w[:, 5:], w0[:, 3:], atol=0.02)
+    log = [json.loads(line) for line in (tmp_path / "critic.log.jsonl").read_text().splitlines()]
+    assert log[0]["lr"] == 0.0003 and log[0]["mask_estimator"] == str(masks)
+    assert main(base + ["--max-steps", "3", "--resume"]) == 1       # resumed without its estimator: refused
+    assert torch.load(out, map_location="cpu", weights_only=False)["state"]["step"] == 2
+    assert main(args + ["--max-steps", "3", "--resume"]) == 0
+    assert main(base + ["--mask-channels", "moving"]) == 1          # channels without an estimator

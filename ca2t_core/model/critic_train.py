@@ -2,6 +2,7 @@
 
     ca2t train-critic --data DIR --out CRITIC.pt [--resume] [--time-budget MINUTES]
                       [--max-steps N] [--threads N] [--export-fp16 PATH]
+                      [--init CRITIC --mask-estimator MASKS --mask-channels NAME [NAME ...]]
 
 Per training image, one group of :data:`GROUP` hypotheses drawn without Blender
 (``hypothesis_view``): the true one first (at the true magnitude give or take a little, at the
@@ -15,6 +16,12 @@ every few minutes and at the end, ``--resume`` goes on from there; ``<stem>.log.
 the checkpoint records the settings, the loss and the validation ranking accuracy (share of the
 fixed validation groups of the O-split val images whose true hypothesis scores highest, and
 per kind of negative the share it beats), drawn at the end in ``<stem>.curve.png``.
+
+With ``--mask-estimator`` the critic also reads that part-mask estimator's maps of each photo
+(``--mask-channels``, default the moving part and the vacated region), estimated at the camera
+the group is drawn at, as refinement estimates them (``critic.critic_photo``); ``--init`` starts
+from a trained critic's weights, the new input channels at zero (``critic.widened_state``), and
+``--lr`` sets Adam's rate for such a fine-tuning.
 """
 from __future__ import annotations
 
@@ -38,8 +45,7 @@ CHECKPOINT_FORMAT = "ca2t-joint-critic-checkpoint/1"
 GROUP = 12                   # hypotheses per image: the true one and 11 negatives
 IMAGES_PER_STEP = 6          # groups per optimizer step (72 drawings)
 VIEW_POINTS = 4096           # rest-state points drawn per hypothesis (as refinement draws)
-LR = 1e-3
-LR_FINAL = 1e-4              # the last sixth of a time budget
+LR = 1e-3                    # a tenth of it for the last sixth of a time budget
 CHECKPOINT_MINUTES = 4.0
 VAL_GROUPS = 240             # fixed validation groups (O-split val images)
 # Jitter of the camera the true hypothesis is drawn at (degrees; fov as a factor): the critic
@@ -59,6 +65,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--export-fp16", default=None, metavar="PATH", help="then write fp16 weights here")
+    p.add_argument("--init", default=None, metavar="CRITIC",
+                   help="start from these critic weights (a new run; extra mask channels start at zero)")
+    p.add_argument("--mask-estimator", default=None, metavar="MASKS",
+                   help="part-mask estimator weights whose maps the critic reads beside the photo")
+    p.add_argument("--mask-channels", nargs="+", default=None, metavar="NAME",
+                   help="the estimator's maps read (object, moving, vacated; default moving vacated)")
+    p.add_argument("--lr", type=float, default=None, help=f"Adam's learning rate (default {LR})")
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -110,9 +123,13 @@ class HypothesisSampler:
     Per object and part set, the geometric candidates are computed once (the same code and
     points refinement uses)."""
 
-    def __init__(self, data, points: int = VIEW_POINTS, size: int = VIEW_SIZE, seed: int = 0):
+    def __init__(self, data, points: int = VIEW_POINTS, size: int = VIEW_SIZE, seed: int = 0,
+                 config=None, estimator=None):
+        from .critic import CriticConfig
         self.data = data
         self.size = size
+        self.config = config or CriticConfig(size=size)
+        self.estimator = estimator
         self.points = {}
         rng = np.random.default_rng(seed)
         for k, obj in enumerate(data.objects):
@@ -121,12 +138,17 @@ class HypothesisSampler:
         self._candidates = {}
         self._photos = {}
 
-    def photo(self, i: int, window) -> np.ndarray:
-        """(3, S, S) ``window`` of image ``i`` (the 128 px network input, kept in memory)."""
+    def photo(self, i: int, window, pose: CameraPose = None) -> np.ndarray:
+        """(3 + M, S, S) ``window`` of image ``i`` (the 128 px network input, kept in memory), with
+        the estimator's mask maps at ``pose`` where the critic reads them (``critic_photo``)."""
         if i not in self._photos:
             from ..formats.image_io import load_image
             self._photos[i] = load_image(self.data.root / "samples" / f"{self.data.ids[i]}.png", 128)
-        return photo_view(self._photos[i], self.size, window)
+        if not self.config.mask_channels:
+            return photo_view(self._photos[i], self.size, window)
+        from .critic import critic_photo
+        pts, lab = self.points[int(self.data.object_index[i])]
+        return critic_photo(self._photos[i], pts, lab, pose, window, self.config, self.estimator)
 
     def candidates(self, obj: int, parts: np.ndarray) -> list:
         """Unblocked candidates of the part set ``parts`` (L,) bool of object ``obj``."""
@@ -202,7 +224,7 @@ class HypothesisSampler:
             drawn.append((parts_on[lab], MotionParams(joint.type, joint.axis, joint.origin, mag), cam))
             kinds.append(kind)
         views = draw_hypotheses(pts, drawn, self.size, window)
-        return self.photo(i, window), views, kinds
+        return self.photo(i, window, pose), views, kinds
 
 
 # ---- training --------------------------------------------------------------------------------
@@ -253,6 +275,24 @@ def train_critic(args) -> None:
     run_leaving_nothing(lambda resumed: _train_critic(args, resumed), args.out, args.resume, output_plan(args))
 
 
+def _critic_config(args):
+    """(CriticConfig, part-mask estimator or None) of a run's ``--mask-estimator`` /
+    ``--mask-channels``."""
+    from .critic import CriticConfig
+    path = getattr(args, "mask_estimator", None)
+    channels = getattr(args, "mask_channels", None)
+    if not path:
+        if channels:
+            raise InputError("--mask-channels needs --mask-estimator: the maps come from that estimator")
+        return CriticConfig(), None
+    from .part_mask import MASK_CHANNELS, PartMaskEstimator
+    channels = tuple(channels or ("moving", "vacated"))
+    unknown = [c for c in channels if c not in MASK_CHANNELS]
+    if unknown:
+        raise InputError(f"--mask-channels {' '.join(unknown)}: the estimator's maps are {', '.join(MASK_CHANNELS)}")
+    return CriticConfig(mask_channels=channels), PartMaskEstimator.load(path)
+
+
 def _train_critic(args, resumed: bool) -> None:
     import torch
     import torch.nn.functional as F
@@ -260,18 +300,24 @@ def _train_critic(args, resumed: bool) -> None:
 
     from ..config import Config
     from ..data.dataset import RenderedDataset, present_samples
-    from .critic import CriticConfig, _build
+    from .critic import Critic, CriticConfig, _build, widened_state
     torch.set_num_threads(max(1, int(args.threads)))
     out = Path(args.out)
     train_ids, _ = present_samples(args.data, "o_split", "train", "ca2t train-critic")
     val_ids, _ = present_samples(args.data, "o_split", "val", "ca2t train-critic")
     cfg = Config()
     data = RenderedDataset(args.data, cfg, train_ids + val_ids, images=False)
-    sampler = HypothesisSampler(data, seed=args.seed)
-    config = CriticConfig()
+    config, estimator = _critic_config(args)
     model = _build(config)
-    opt = torch.optim.Adam(model.parameters(), lr=LR)
+    lr_base = getattr(args, "lr", None) or LR
+    opt = torch.optim.Adam(model.parameters(), lr=lr_base)
     state = {"step": 0, "seconds": 0.0}
+    if getattr(args, "init", None) and not resumed:
+        from .checkpoints import load_state
+        init = Critic.load(args.init)
+        fix = "--init takes joint-critic weights of the same sizes (ca2t train-critic's --out or --export-fp16)"
+        load_state(model, widened_state(init.model.state_dict(), init.config, config), args.init,
+                   "the critic to start from", fix)
     if resumed:
         from .checkpoints import load_checkpoint
         ck = load_checkpoint(out, "a critic training checkpoint", "resume needs the file "
@@ -280,12 +326,15 @@ def _train_critic(args, resumed: bool) -> None:
         if ck.get("format") != CHECKPOINT_FORMAT:
             raise InputError(f"{out} is not a critic training checkpoint; resume needs the file "
                              "`ca2t train-critic --out` wrote")
+        if CriticConfig.from_dict(ck["config"]) != config:
+            raise InputError(f"{out} was trained with mask channels {ck['config'].get('mask_channels', [])}; "
+                             "resume it with the same --mask-estimator / --mask-channels")
         from .checkpoints import load_state
         fix = "resume needs the file `ca2t train-critic --out` wrote; leave out --resume to start afresh"
         load_state(model, ck["model"], out, "the critic in the checkpoint", fix)
         load_state(opt, ck["optimizer"], out, "the optimizer state in the checkpoint", fix)
         state = ck["state"]
-        config = CriticConfig.from_dict(ck["config"])
+    sampler = HypothesisSampler(data, seed=args.seed, config=config, estimator=estimator)
     rng = np.random.default_rng([args.seed, state["step"]])
     log_path = out.with_name(out.stem + ".log.jsonl")
     log = open(log_path, "a")
@@ -294,7 +343,8 @@ def _train_critic(args, resumed: bool) -> None:
         log.write(json.dumps(rec) + "\n")
         log.flush()
     write(event="resume" if state["step"] else "config", config=config.to_dict(), group=GROUP,
-          images_per_step=IMAGES_PER_STEP, view_points=VIEW_POINTS, lr=LR, lr_final=LR_FINAL,
+          images_per_step=IMAGES_PER_STEP, view_points=VIEW_POINTS, lr=lr_base, lr_final=lr_base / 10,
+          init=getattr(args, "init", None), mask_estimator=getattr(args, "mask_estimator", None),
           camera_jitter=CAMERA_JITTER, train_images=len(train_ids), val_images=len(val_ids),
           data=str(args.data), threads=torch.get_num_threads())
     n_train = len(train_ids)
@@ -317,7 +367,7 @@ def _train_critic(args, resumed: bool) -> None:
         elapsed = time.perf_counter() - started
         if (budget and elapsed >= budget) or (args.max_steps and state["step"] >= args.max_steps):
             break
-        lr = LR_FINAL if budget and elapsed >= budget * 5 / 6 else LR
+        lr = lr_base / 10 if budget and elapsed >= budget * 5 / 6 else lr_base
         for g in opt.param_groups:
             g["lr"] = lr
         t0 = time.perf_counter()

@@ -152,6 +152,8 @@ class Predictor:
                 self._critic_spec = False
                 return None
             self._critic = Critic.load(self._critic_spec)
+            if self._critic.config.mask_channels:     # it reads the estimator's maps beside the photo
+                self._critic.estimator = self.mask_estimator
         return self._critic
 
     @property

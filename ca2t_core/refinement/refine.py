@@ -412,12 +412,12 @@ def critic_rank(critic, image, points, labels, hyps: list,
     hypothesis' score is the critic's best logit over them (that magnitude is kept, in
     ``extra["critic"]``) plus the weighted mask score less the weighted prior. The rest follow,
     in render-and-compare's order."""
-    from .hypothesis_view import draw_hypotheses, object_window, photo_view
+    from .hypothesis_view import draw_hypotheses, object_window
     if not hyps:
         return hyps
     camera = hyps[0].pose
     window = object_window(points, camera)
-    photo = photo_view(image, critic.config.size, window)
+    photo = critic.photo(image, points, labels, camera, window)
     drawn, owner, mags = [], [], []
     checked, rest_of = hyps[:settings.critic_hypotheses], hyps[settings.critic_hypotheses:]
     hyps = checked
