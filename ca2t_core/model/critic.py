@@ -96,7 +96,8 @@ def widened_state(state: dict, old: CriticConfig, new: CriticConfig) -> dict:
     import torch
     if (old.widths, old.deep_from, old.hidden, old.view_channels) != (new.widths, new.deep_from, new.hidden,
                                                                        new.view_channels):
-        raise WeightsError("--init: the critic's sizes differ from the one being trained; only mask channels may be added")
+        raise WeightsError("--init: the critic's sizes differ from the one being trained; only mask channels "
+                           "may be added")
     if tuple(new.mask_channels[:len(old.mask_channels)]) != tuple(old.mask_channels):
         raise WeightsError(f"--init: the critic reads mask channels {list(old.mask_channels)}; the new one must "
                            "keep them first")
