@@ -199,10 +199,9 @@ def _bake_joined(context, obj, others, depsgraph) -> bpy.types.Mesh:
 
 def _alive(datablock) -> bool:
     try:
-        datablock.name
+        return datablock.name is not None  # a freed datablock raises ReferenceError on any read
     except ReferenceError:
         return False
-    return True
 
 
 def not_editable(obj) -> str | None:
@@ -602,7 +601,7 @@ def store_result(body, part, arrow, original, hidden: list, split: SplitPlan, pr
         result.image_path = image_path
         result.parts.clear()
         for i, (probability, share, moving) in enumerate(zip(prediction.part_probabilities, split.shares,
-                                                             split.moving_parts)):
+                                                             split.moving_parts, strict=True)):
             item = result.parts.add()
             item.index, item.probability, item.movable_share = i, float(probability), float(share)
             item.moving, item.faces = bool(moving), int(split.part_counts[i])
@@ -996,7 +995,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
         moving_parts=np.asarray(moving, bool), face_parts=poly_parts[source.tri_polygon])
     part = apply_prediction(context, body, source, prediction, image_path)
     # Keep the network's prediction on record, with the user's choice of parts.
-    for p, item, name in zip(d["parts"], r.parts, names):
+    for p, item, name in zip(d["parts"], r.parts, names, strict=True):
         p["split"] = bool(item.moving)
         item.name = name
     with suspended_updates():

@@ -32,7 +32,7 @@ def export_gltf(context, body, path: str) -> str:
         path += ".glb"
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     view_layer = context.view_layer
-    selected = [o for o in context.selected_objects]
+    selected = list(context.selected_objects)
     active = view_layer.objects.active
     frame = context.scene.frame_current
     parts = joints.parts(body)
@@ -49,7 +49,7 @@ def export_gltf(context, body, path: str) -> str:
                                   export_animations=True, export_force_sampling=True,
                                   export_apply=False, export_cameras=False, export_lights=False)
     finally:
-        for empty, part, parent_inverse in frames:  # the parts back on the body, as they were
+        for _empty, part, parent_inverse in frames:  # the parts back on the body, as they were
             part.parent = body
             part.matrix_parent_inverse = parent_inverse
         for o in exported:

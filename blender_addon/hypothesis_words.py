@@ -48,7 +48,7 @@ def motion_words(points, motion, camera) -> str:
     foot = origin + ((centre - origin) @ axis) * axis
     offset = centre - foot  # from the hinge to the part's centre
     size = [max(np.abs((points - centre) @ v).max(), 1e-9) for v in (right, up, back)]
-    if all(abs(offset @ v) < CENTRE_SHARE * s for v, s in zip((right, up, back), size)):
+    if all(abs(offset @ v) < CENTRE_SHARE * s for v, s in zip((right, up, back), size, strict=True)):
         return "turns about its centre"
     k = int(np.argmax(np.abs([axis @ right, axis @ up, axis @ back])))
     # A thick part has a front and a back edge on each side (the hinge is on one of them).

@@ -97,7 +97,7 @@ class CommandRunner:
             self._end("done", "finished")
         return self.state
 
-    def wait(self, timeout: float = None, interval: float = 0.1) -> str:
+    def wait(self, timeout: float | None = None, interval: float = 0.1) -> str:
         """Poll until the run is over (scripts, background mode); ``timeout`` seconds at most."""
         end = None if timeout is None else time.monotonic() + timeout
         while self.poll() == "running":

@@ -162,7 +162,7 @@ class OBJECT_OT_ca2t_snap_edge(_FixOperator, bpy.types.Operator):
         # Corners and samples of the body; a big mesh's vertices strided (the grid is coarse).
         body_pts = np.concatenate([np.concatenate([v[::max(1, len(v) // BODY_VERTICES)],
                                                    sample_surface(v, t, EDGE_SAMPLES, rng)[0]])
-                                   for v, t in zip(body_v, body_t)])
+                                   for v, t in zip(body_v, body_t, strict=True)])
         part_pts = np.concatenate([part_v, sample_surface(part_v, part_t, EDGE_SAMPLES // 4, rng)[0]])
         norm = Normalization.from_points(np.concatenate([body_pts, part_pts]))
         current = norm.motion_to_normalized(apply.current_motion(body))

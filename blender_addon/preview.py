@@ -53,7 +53,7 @@ def render_to_array(scene) -> np.ndarray:
     return (np.clip(px.reshape(h, w, 4)[::-1, :, :3], 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
-def render_predicted_view(context, body, frame: int = None, size=None) -> np.ndarray:
+def render_predicted_view(context, body, frame: int | None = None, size=None) -> np.ndarray:
     """The result seen from the predicted camera (Match Camera) at ``frame`` (default: the moved
     frame); ``size`` (w, h) defaults to the render size. Returns (H, W, 3) uint8."""
     scene = context.scene
@@ -85,7 +85,7 @@ def _material(name: str, rgb) -> bpy.types.Material:
 
 
 def render_overview(context, body, path: str, size=(960, 640), azimuth: float = 35.0,
-                    elevation: float = 22.0, frame: int = None) -> str:
+                    elevation: float = 22.0, frame: int | None = None) -> str:
     """A viewport-like figure: the body, the split part (highlighted) in its moved state, a ghost
     of the part at rest and the axis arrow at the pivot, from a 3/4 view. Writes ``path``."""
     from ca2t_core.geometry.camera import CameraPose, fit_distance
@@ -161,7 +161,7 @@ def side_by_side(left: np.ndarray, right: np.ndarray, labels=("input photo", "re
     out = Image.new("RGB", (ims[0].width + ims[1].width + 3 * pad, h + 2 * pad + cap), (30, 30, 30))
     x = pad
     draw = ImageDraw.Draw(out)
-    for im, label in zip(ims, labels):
+    for im, label in zip(ims, labels, strict=True):
         out.paste(im, (x, pad))
         draw.text((x + 4, h + pad + 4), label, fill=(230, 230, 230))
         x += im.width + pad
