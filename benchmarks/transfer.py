@@ -114,8 +114,8 @@ def main(argv=None) -> int:
         if str(ROOT) not in sys.path:
             sys.path.insert(0, str(ROOT))
         addon_utils.enable("blender_addon", default_set=True, handle_error=None)
-        from blender_addon import apply, operators
-        operators.set_predictor(bpy.context, predictor)
+        from blender_addon import apply, background
+        background.set_predictor(bpy.context, predictor)
         v, f = test_mesh(n)
         me = bpy.data.meshes.new("bench")
         me.vertices.add(len(v))

@@ -3,15 +3,18 @@
 The Blender extension (4.2+). The 3D viewport's sidebar gets an "Articulation" tab: pick the mesh
 at rest and the photo, Transfer Articulation splits the moving part off, puts its pivot on the
 predicted hinge and keyframes the motion; the prediction stays editable and exports as animated
-glTF or URDF.
+glTF, URDF or MJCF.
 
-Modules: ``properties`` (what is stored in the .blend), ``apply`` (the bpy side of applying a
-prediction), ``operators``, ``panels``, ``preferences`` (with ``installer``: the background
-"Install PyTorch"), ``export``, ``joint_fix`` (the fix buttons: snap the axis, snap to the
-part's edges, pivot to a vertex, switch the joint type). The
-library ``ca2t_core`` (no bpy) comes with the built extension as a wheel that Blender installs
-into its managed extension site-packages (``package.py``); in a source checkout it is the
-repository's own package.
+Modules, one per feature: ``properties`` (what is stored in the .blend), ``apply`` (the bpy
+side of applying a prediction), ``operators`` (Transfer and the operators on a result),
+``background`` (the predictor cache and the prediction in a worker thread that Transfer and Add
+Joint share), ``result_poll`` (when a result operator may run), ``joint_operators`` with
+``joints`` (several joints on one body), ``joint_fix`` (the fix buttons: snap the axis, snap to
+the part's edges, pivot to a vertex, switch the joint type), ``export`` (glTF, URDF, MJCF and
+their operators), ``panels`` (the sidebar), ``preferences`` (with ``installer``: the background
+"Install PyTorch"), ``preview`` (still renders). The library ``ca2t_core`` (no bpy) comes with the
+built extension as a wheel that Blender installs into its managed extension site-packages
+(``package.py``); in a source checkout it is the repository's own package.
 """
 from __future__ import annotations
 
@@ -29,10 +32,10 @@ if bpy.app.version < (4, 2, 0):
                       f"{bpy.app.version_string}. Install the zip in Blender 4.2+ "
                       "(Edit > Preferences > Get Extensions > Install from Disk)")
 
-from . import joint_fix, joint_operators, operators, panels, preferences, properties  # noqa: E402
+from . import background, export, joint_fix, joint_operators, operators, panels, preferences, properties  # noqa: E402
 
-_classes = (*properties.classes, *preferences.classes, *operators.classes, *panels.classes,
-            *joint_operators.classes, *joint_operators.panel_classes, *joint_fix.classes)
+_classes = (*properties.classes, *preferences.classes, *operators.classes, *export.classes, *panels.classes,
+            *joint_operators.classes, *joint_fix.classes)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(_classes)
 
 
@@ -76,6 +79,6 @@ def unregister():
     bpy.types.TOPBAR_MT_file_export.remove(_menu_export)
     properties.unregister_properties()
     _unregister_classes()
-    operators._PREDICTORS.clear()
+    background._PREDICTORS.clear()
     preferences.remove_dependency_paths()  # the extension's and the extra site-packages
     _forget_modules()

@@ -1,7 +1,8 @@
 """The bpy side of applying a prediction: read the mesh, split the part, pivot, keyframe, revert.
 
 Everything that is not moving data in and out of Blender is in ``ca2t_core.editing.articulation_plan``.
-The operators (``operators.py``) call these functions; so do the tests, through the operators.
+The operators (``operators``, ``joint_operators``, ``joints``) call these functions; so do the tests,
+through the operators.
 
 Frames: the mesh is read with modifiers applied (evaluated depsgraph) and put into world space
 before prediction, so the prediction's motion is in world coordinates and world units. The part

@@ -1,12 +1,15 @@
-"""Exports of a transfer result: animated glTF binary, a URDF folder and an MJCF folder.
+"""Exporting a transfer result: the File > Export and Export panel operators and what they write,
+animated glTF binary, a URDF folder and an MJCF folder.
 
-glTF: Blender's own exporter on the body and every joint's part (not the arrows or the camera),
-animation sampled every frame so the file plays the same motion as the keys; each part has its own
-action, so the file holds one named animation per joint. URDF and MJCF: the body and the parts at
-rest as an ``ArticulatedObject`` with one joint per part (``articulation_plan.articulated_joints``),
-limits from rest to the predicted magnitude (not the animation's Amount), written by
-``ca2t_core.formats.urdf_export`` (Blender's frame by default, or the PartNet-Mobility layout the project's
-loader reads) and ``ca2t_core.formats.mjcf_export``.
+The operators (``export_scene.ca2t_gltf`` / ``_urdf`` / ``_mjcf``) act on the active object's
+result (``result_poll.ResultOperator``) and report what they wrote or why not. glTF: Blender's own
+exporter on the body and every joint's part (not the arrows or the camera), animation sampled
+every frame so the file plays the same motion as the keys; each part has its own action, so the
+file holds one named animation per joint. URDF and MJCF: the body and the parts at rest as an
+``ArticulatedObject`` with one joint per part (``articulation_plan.articulated_joints``), limits
+from rest to the predicted magnitude (not the animation's Amount), written by
+``ca2t_core.formats.urdf_export`` (Blender's frame by default, or the PartNet-Mobility layout the
+project's loader reads) and ``ca2t_core.formats.mjcf_export``.
 """
 from __future__ import annotations
 
@@ -14,12 +17,16 @@ import os
 
 import bpy
 import numpy as np
+from bpy.props import EnumProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper
 
 from ca2t_core.editing import articulation_plan as plan
-from ca2t_core.errors import InputError
+from ca2t_core.errors import CA2TError, InputError
 from ca2t_core.geometry.articulated import Material, Mesh
 
 from . import joints
+from .properties import PATH_OPTIONS
+from .result_poll import ResultOperator
 
 
 def export_gltf(context, body, path: str) -> str:
@@ -196,3 +203,88 @@ def urdf_folder_in(directory: str, body, kind: str = "urdf") -> tuple:
     export (never a folder of other files)."""
     folder = os.path.join(bpy.path.abspath(directory), bpy.path.clean_name(body.name) + f"_{kind}")
     return folder, any(os.path.isfile(os.path.join(folder, f)) for f in EXPORT_FILES[kind])
+
+
+# ---- the operators -----------------------------------------------------------------------------
+
+
+class EXPORT_SCENE_OT_ca2t_gltf(ResultOperator, bpy.types.Operator, ExportHelper):
+    """Export the body and its animated part as glTF binary (.glb)"""
+
+    bl_idname = "export_scene.ca2t_gltf"
+    bl_label = "Export Animated glTF"
+    filename_ext = ".glb"
+    filter_glob: StringProperty(default="*.glb", options={"HIDDEN"})
+
+    def execute(self, context):
+        try:
+            export_gltf(context, self.body(context), self.filepath)
+        except (CA2TError, OSError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {self.filepath}")
+        return {"FINISHED"}
+
+
+class EXPORT_SCENE_OT_ca2t_urdf(ResultOperator, bpy.types.Operator):
+    """Export the result as a URDF folder <object>_urdf in the chosen folder with every joint,
+    limits from rest to the predicted magnitude, inertials and effort/velocity limits"""
+
+    bl_idname = "export_scene.ca2t_urdf"
+    bl_label = "Export URDF"
+
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", options=PATH_OPTIONS)
+    frame: EnumProperty(
+        name="Frame", default="blender",
+        items=[("blender", "Blender", "model.urdf in Blender's frame: +Z up, front -Y"),
+               ("partnet", "PartNet-Mobility", "mobility.urdf in the PartNet-Mobility layout "
+                                              "(Y-up meshes; the URDF world is turned 90 degrees)")])
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "choose a folder to write the URDF into")
+            return {"CANCELLED"}
+        try:
+            body = self.body(context)
+            folder, overwrite = urdf_folder_in(self.directory, body)
+            folder = export_urdf(context, body, folder, overwrite=overwrite, frame=self.frame)
+        except (CA2TError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {folder}")
+        return {"FINISHED"}
+
+
+class EXPORT_SCENE_OT_ca2t_mjcf(ResultOperator, bpy.types.Operator):
+    """Export the result as an MJCF folder <object>_mjcf (model.xml and one mesh per link) with
+    every joint, limits from rest to the predicted magnitude, for MuJoCo"""
+
+    bl_idname = "export_scene.ca2t_mjcf"
+    bl_label = "Export MJCF"
+
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", options=PATH_OPTIONS)
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, "choose a folder to write the MJCF into")
+            return {"CANCELLED"}
+        try:
+            body = self.body(context)
+            folder, overwrite = urdf_folder_in(self.directory, body, "mjcf")
+            folder = export_mjcf(context, body, folder, overwrite=overwrite)
+        except (CA2TError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {folder}")
+        return {"FINISHED"}
+
+
+classes = (EXPORT_SCENE_OT_ca2t_gltf, EXPORT_SCENE_OT_ca2t_urdf, EXPORT_SCENE_OT_ca2t_mjcf)

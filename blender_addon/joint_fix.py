@@ -25,7 +25,7 @@ from ca2t_core.errors import CA2TError, InputError
 from ca2t_core.geometry.motion import MotionParams
 
 from . import apply, joints, records
-from .operators import OBJECT_MODE_NEEDED, RESULT_NEEDED, in_object_mode
+from .result_poll import OBJECT_MODE_NEEDED, RESULT_NEEDED, in_object_mode
 
 EDGE_SAMPLES = 4000  # surface samples of the body for the penetration test (the part gets a quarter)
 BODY_VERTICES = 20000  # at most about this many of the body's vertices join them

@@ -179,6 +179,24 @@ class VIEW3D_PT_ca2t_export(_ResultPanel, bpy.types.Panel):
         row.operator("export_scene.ca2t_mjcf", text="MJCF")
 
 
+class VIEW3D_PT_ca2t_joints(_ResultPanel, bpy.types.Panel):
+    """The joints of the active result: pick one to edit it, add one from another photo."""
+
+    bl_label = "Joints"
+
+    def draw(self, context):
+        r = apply.result_body(context.active_object).ca2t
+        col = self.layout.column(align=True)
+        for i, j in enumerate(r.joints):
+            name = j.part.name if j.part is not None else f"joint {i + 1}"
+            kind = r.motion_type if i == r.loaded_joint else j.motion_type
+            op = col.operator("object.ca2t_select_joint", text=f"{i + 1}. {name} ({kind})",
+                              icon="RADIOBUT_ON" if i == r.loaded_joint else "RADIOBUT_OFF",
+                              depress=i == r.loaded_joint)
+            op.index = i
+        self.layout.operator("object.ca2t_add_joint", icon="ADD")
+
+
 def part_row_text(item) -> str:
     """A candidate part's row, numbered from 1 as the hypotheses name the parts: "Part 1: 408
     Faces", "Door (Part 2): 12 Faces" for a part from another selected object."""
@@ -193,4 +211,4 @@ def part_probability_text(probability: float) -> str:
 
 classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_advanced, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_hypotheses,
            VIEW3D_PT_ca2t_parts,
-           VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export)
+           VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export, VIEW3D_PT_ca2t_joints)

@@ -402,9 +402,9 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         s.refine = bool(refine)
         seen = boxed_photos(images, boxes, scratch_dir)  # what the network reads: grey outside a --box
         s.image_path = seen[0]
-        from blender_addon import operators  # importable once the add-on is enabled
+        from blender_addon import background  # importable once the add-on is enabled
         if predictor is not None:
-            operators.set_predictor(bpy.context, predictor)
+            background.set_predictor(bpy.context, predictor)
         body = import_mesh(bpy, mesh, up)
         _call(bpy.ops.object.ca2t_transfer)
         for extra in seen[1:]:

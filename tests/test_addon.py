@@ -474,8 +474,8 @@ def test_bad_inputs_give_their_message(scene, files, tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="no CA2T-Net weights"):
         bpy.ops.object.ca2t_transfer()
     prefs.checkpoint = str(files["checkpoint"])
-    from blender_addon import operators
-    operators._PREDICTORS.clear()
+    from blender_addon import background
+    background._PREDICTORS.clear()
     monkeypatch.setitem(sys.modules, "torch", None)  # what Python does when torch is absent
     with pytest.raises(RuntimeError, match="PyTorch is not available"):
         bpy.ops.object.ca2t_transfer()

@@ -43,24 +43,24 @@ def test_status_line_names_each_missing_dependency(monkeypatch, gone, named):
 def test_cuda_without_a_cuda_gpu_is_refused_when_the_model_loads(files, monkeypatch):
     import torch
 
-    from blender_addon import operators
+    from blender_addon import background
     from ca2t_core.errors import InputError
     prefs = S.fresh_blender(files["checkpoint"])
     bpy.context.scene.ca2t.image_path = str(files["photo"])
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    operators._PREDICTORS.clear()
+    background._PREDICTORS.clear()
     prefs.device = "cuda"
     assert prefs.device == "cuda"   # the choice is kept; it is checked when the model loads
     with pytest.raises(InputError, match="the device preference is CUDA, but this torch sees no CUDA GPU: "
                                          "choose CPU"):
-        operators.get_predictor(bpy.context)
+        background.get_predictor(bpy.context)
     obj = S.mesh_object(bpy, S.cabinet().mesh())
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
     with pytest.raises(RuntimeError, match="sees no CUDA GPU: choose CPU") as err:
         bpy.ops.object.ca2t_transfer()   # the operator reports it, no traceback
     assert "Traceback" not in str(err.value) and obj.ca2t.role == "NONE"
-    assert not operators._PREDICTORS, "no model was loaded"
+    assert not background._PREDICTORS, "no model was loaded"
 
 
 @pytest.mark.parametrize("cores, threads", [(1, 1), (2, 1), (3, 1), (4, 2), (6, 3), (8, 4), (64, 4), (None, 1)])

@@ -59,7 +59,7 @@ def gated(files):
     import threading
     from types import SimpleNamespace
 
-    from blender_addon import operators
+    from blender_addon import background
     from ca2t_core.model.predictor import Predictor
     real = Predictor(files["checkpoint"])
     gate = SimpleNamespace(entered=threading.Event(), release=threading.Event())
@@ -72,11 +72,11 @@ def gated(files):
 
     S.fresh_blender(files["checkpoint"])
     bpy.context.scene.ca2t.image_path = str(files["photo"])
-    operators.set_predictor(bpy.context, Held())
+    background.set_predictor(bpy.context, Held())
     yield gate
     gate.release.set()
-    operators._RUNNING.clear()
-    operators._PREDICTORS.clear()
+    background._RUNNING.clear()
+    background._PREDICTORS.clear()
 
 
 def _tick(run, context):

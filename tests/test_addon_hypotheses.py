@@ -43,9 +43,9 @@ def steered(files):
 
 
 def _transferred(files, predictor):
-    from blender_addon import operators
+    from blender_addon import background
     S.fresh_blender(files["checkpoint"])
-    operators.set_predictor(bpy.context, predictor)
+    background.set_predictor(bpy.context, predictor)
     bpy.context.scene.ca2t.image_path = str(files["photo"])
     obj = S.mesh_object(bpy, S.cabinet().mesh())
     obj.location, obj.rotation_euler = (0.4, -1.0, 0.3), (0.1, 0.0, 0.7)

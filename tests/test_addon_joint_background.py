@@ -31,9 +31,9 @@ def files(tmp_path_factory):
 @pytest.fixture
 def body(files):
     """A cabinet with one joint (Transfer ran), the panel's photo the second one."""
-    from blender_addon import operators
+    from blender_addon import background
     S.fresh_blender(files["checkpoint"])
-    operators._PREDICTORS.clear()
+    background._PREDICTORS.clear()
     scene = bpy.context.scene
     scene.ca2t.image_path = str(files["a"])
     obj = S.mesh_object(bpy, S.cabinet().mesh())
@@ -42,8 +42,8 @@ def body(files):
     assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
     scene.ca2t.image_path = str(files["b"])
     yield obj
-    operators._RUNNING.clear()
-    operators._PREDICTORS.clear()
+    background._RUNNING.clear()
+    background._PREDICTORS.clear()
 
 
 def _state():
@@ -52,13 +52,13 @@ def _state():
 
 
 def test_prepare_hands_the_worker_arrays_only_and_finish_makes_the_joint(body, files):
-    from blender_addon import apply, joints, operators
+    from blender_addon import apply, background, joints
     inputs = joints.prepare_joint(bpy.context, body)
     fields = {f.name: getattr(inputs.arrays, f.name) for f in dataclasses.fields(inputs.arrays)}
     assert all(isinstance(v, (np.ndarray, int)) for v in fields.values()), fields
     assert not any(isinstance(v, bpy.types.bpy_struct) for v in fields.values())
     image = apply.load_image_array(str(files["b"]))
-    predictor = operators.get_predictor(bpy.context)
+    predictor = background.get_predictor(bpy.context)
     got = {}
     worker = threading.Thread(target=lambda: got.update(p=joints.predict_joint(predictor, image, inputs.arrays)))
     worker.start()
@@ -72,11 +72,11 @@ def test_prepare_hands_the_worker_arrays_only_and_finish_makes_the_joint(body, f
 
 
 def test_finish_refuses_a_body_changed_meanwhile_and_discard_leaves_nothing(body, files):
-    from blender_addon import apply, joints, operators
+    from blender_addon import apply, background, joints
     meshes = sorted(m.name for m in bpy.data.meshes)
     inputs = joints.prepare_joint(bpy.context, body)
     assert len(bpy.data.meshes) == len(meshes) + 1  # the baked copy the split will use
-    prediction = joints.predict_joint(operators.get_predictor(bpy.context),
+    prediction = joints.predict_joint(background.get_predictor(bpy.context),
                                       apply.load_image_array(str(files["b"])), inputs.arrays)
     assert bpy.ops.object.ca2t_revert() == {"FINISHED"}
     with pytest.raises(InputError, match="changed while Add Joint ran"):
@@ -110,24 +110,24 @@ class _Predictor:
 
 
 def _use(error=None):
-    from blender_addon import operators
-    predictor = _Predictor(operators.get_predictor(bpy.context), error)
-    operators.set_predictor(bpy.context, predictor)
+    from blender_addon import background
+    predictor = _Predictor(background.get_predictor(bpy.context), error)
+    background.set_predictor(bpy.context, predictor)
     return predictor
 
 
 def _start():
-    from blender_addon import operators
+    from blender_addon import background
     run, context = _ui_run(), S.UiContext()
     assert run.invoke(context, None) == {"RUNNING_MODAL"}
     assert context.window_manager.handlers == [run] and len(context.window_manager.timers) == 1
-    assert "Esc to cancel" in context.workspace.status and run in operators._RUNNING
+    assert "Esc to cancel" in context.workspace.status and run in background._RUNNING
     return run, context
 
 
 def _ended(run, context):
-    from blender_addon import operators
-    assert run not in operators._RUNNING
+    from blender_addon import background
+    assert run not in background._RUNNING
     assert context.window_manager.timers == [] and context.window_manager.progress[-1] == ("end",)
     assert context.workspace.status is None
 

@@ -64,7 +64,7 @@ def test_transfer_keeps_the_users_selection(files):
 
 
 def test_a_value_error_inside_the_predictor_is_reported_as_a_bug(files):
-    from blender_addon import operators
+    from blender_addon import background
 
     class Broken:
         def predict(self, *args, **kwargs):
@@ -72,7 +72,7 @@ def test_a_value_error_inside_the_predictor_is_reported_as_a_bug(files):
 
     S.fresh_blender(files["checkpoint"])
     bpy.context.scene.ca2t.image_path = str(files["photo"])
-    operators.set_predictor(bpy.context, Broken())
+    background.set_predictor(bpy.context, Broken())
     body = S.mesh_object(bpy, S.cabinet().mesh())
     body.select_set(True)
     bpy.context.view_layer.objects.active = body
@@ -80,7 +80,7 @@ def test_a_value_error_inside_the_predictor_is_reported_as_a_bug(files):
         with pytest.raises(RuntimeError, match=r"a bug in CA2T \(ValueError: operands could not"):
             bpy.ops.object.ca2t_transfer()
     finally:
-        operators._PREDICTORS.clear()
+        background._PREDICTORS.clear()
 
 
 def test_path_fields_take_blend_relative_paths():

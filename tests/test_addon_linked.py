@@ -62,10 +62,10 @@ def test_transfer_refuses_library_objects_before_any_work(files, how, words):
 
 
 def test_the_check_runs_in_transfer_itself_as_well(files):
-    """The UI's worker path does not go through poll: _prepare refuses as well."""
+    """The UI's worker path does not go through poll: prepare refuses as well."""
     from blender_addon import operators
     from ca2t_core.errors import InputError
     _scene(files, "linked")
     run = S.operator_as_object(operators.OBJECT_OT_ca2t_transfer, image="")
     with pytest.raises(InputError, match="is linked from the library"):
-        run._prepare(bpy.context, load=False)
+        run.prepare(bpy.context)

@@ -34,7 +34,7 @@ def steered(files):
     """``use(rule)``: the add-on's predictor (the tiny checkpoint, no refinement) with P(movable)
     of each query point given by ``rule(normalized points) -> (Q,)``; the cache is emptied after,
     so later tests load the plain one."""
-    from blender_addon import operators
+    from blender_addon import background
     from ca2t_core.model.predictor import Predictor
 
     def use(rule):
@@ -48,10 +48,10 @@ def steered(files):
             return pp
 
         p.predict_points = predict_points
-        operators.set_predictor(bpy.context, p)
+        background.set_predictor(bpy.context, p)
 
     yield use
-    operators._PREDICTORS.clear()
+    background._PREDICTORS.clear()
 
 
 def _one_piece_cube(files):

@@ -32,22 +32,22 @@ def body(files):
 
 
 def test_model_loads_in_a_worker_thread(files):
-    from blender_addon import operators
+    from blender_addon import background
     S.fresh_blender(files["checkpoint"])
-    operators._PREDICTORS.clear()
-    key = operators.predictor_key(bpy.context)  # main thread: reads the preferences
+    background._PREDICTORS.clear()
+    key = background.predictor_key(bpy.context)  # main thread: reads the preferences
     got, errors = {}, []
 
     def work():
         try:
-            got["predictor"] = operators.load_predictor(*key)
+            got["predictor"] = background.load_predictor(*key)
         except Exception as exc:  # noqa: BLE001
             errors.append(exc)
 
     t = threading.Thread(target=work)
     t.start()
     t.join()
-    assert not errors and got["predictor"] is operators.get_predictor(bpy.context)
+    assert not errors and got["predictor"] is background.get_predictor(bpy.context)
 
 
 def ui_run():
@@ -63,7 +63,7 @@ TIMER, ESC = SimpleNamespace(type="TIMER"), SimpleNamespace(type="ESC")
 def gated(files):
     """The add-on's predictor (the tiny checkpoint) held at the start of ``predict`` until
     ``release`` is set; ``entered`` is set once the worker thread is in there."""
-    from blender_addon import operators
+    from blender_addon import background
     from ca2t_core.model.predictor import Predictor
     real = Predictor(files["checkpoint"])
     gate = SimpleNamespace(entered=threading.Event(), release=threading.Event(), calls=0)
@@ -77,11 +77,11 @@ def gated(files):
 
     S.fresh_blender(files["checkpoint"])
     bpy.context.scene.ca2t.image_path = str(files["photo"])
-    operators.set_predictor(bpy.context, Held())
+    background.set_predictor(bpy.context, Held())
     yield gate
     gate.release.set()
-    operators._RUNNING.clear()
-    operators._PREDICTORS.clear()
+    background._RUNNING.clear()
+    background._PREDICTORS.clear()
 
 
 def _body():
@@ -104,8 +104,8 @@ def _start(gate):
 
 def _ended(run, context):
     """The run left nothing behind: not running, timer removed, progress and status ended."""
-    from blender_addon import operators
-    assert run not in operators._RUNNING
+    from blender_addon import background
+    assert run not in background._RUNNING
     assert context.window_manager.timers == [] and context.window_manager.progress[-1] == ("end",)
     assert context.workspace.status is None
 

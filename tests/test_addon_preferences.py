@@ -42,10 +42,10 @@ def test_cuda_choice_is_kept_and_checked_when_the_model_loads(files):
     assert prefs.device == "cuda"
     import torch
     if not torch.cuda.is_available():
-        from blender_addon import operators
+        from blender_addon import background
         from ca2t_core.errors import InputError
         with pytest.raises(InputError, match="sees no CUDA GPU"):
-            operators.get_predictor(bpy.context)
+            background.get_predictor(bpy.context)
 
 
 def test_the_network_runs_on_the_preferred_number_of_threads(files):

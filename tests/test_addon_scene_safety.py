@@ -64,9 +64,9 @@ class _FailingPredictor:
 
 def test_a_failed_transfer_leaves_the_scene_as_it_was(scene):
     _three_objects()
-    from blender_addon import operators
+    from blender_addon import background
     before = _snapshot()
-    operators.set_predictor(bpy.context, _FailingPredictor())
+    background.set_predictor(bpy.context, _FailingPredictor())
     with pytest.raises(RuntimeError, match="failed on purpose"):
         bpy.ops.object.ca2t_transfer()
     assert _snapshot() == before
@@ -114,9 +114,9 @@ class _BuggyPredictor:
 
 def test_a_bug_is_reported_as_a_bug_with_its_traceback(scene, capsys):
     _three_objects()
-    from blender_addon import operators
+    from blender_addon import background
     before = _snapshot()
-    operators.set_predictor(bpy.context, _BuggyPredictor())
+    background.set_predictor(bpy.context, _BuggyPredictor())
     with pytest.raises(RuntimeError, match="a bug in CA2T .KeyError"):
         bpy.ops.object.ca2t_transfer()
     err = capsys.readouterr().err
@@ -168,7 +168,7 @@ class _MismatchedPredictor:
 
 @pytest.mark.parametrize("failure", ["user error", "bug", "refused split"])
 def test_a_failed_transfer_again_keeps_the_earlier_result(scene, failure):
-    from blender_addon import operators
+    from blender_addon import background
     cab = S.mesh_object(bpy, S.cabinet().mesh(), "cabinet")
     bpy.context.view_layer.objects.active = cab
     cab.select_set(True)
@@ -176,16 +176,16 @@ def test_a_failed_transfer_again_keeps_the_earlier_result(scene, failure):
     part = cab.ca2t.part
     assert part is not None and part.animation_data.action is not None
     before = _full_snapshot()
-    real = operators.get_predictor(bpy.context)
+    real = background.get_predictor(bpy.context)
     failing = {"user error": _FailingPredictor(), "bug": _RaisingPredictor(),
                "refused split": _MismatchedPredictor(real)}[failure]
-    operators.set_predictor(bpy.context, failing)
+    background.set_predictor(bpy.context, failing)
     with pytest.raises(RuntimeError):
         bpy.ops.object.ca2t_transfer()
     assert _full_snapshot() == before
     assert cab.ca2t.part == part and cab.data.name.endswith(".ca2t_body")  # the result is still there
     # and it still works: Transfer Again with a working predictor replaces it cleanly
-    operators.set_predictor(bpy.context, real)
+    background.set_predictor(bpy.context, real)
     assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
     assert len([o for o in bpy.data.objects if o.ca2t.role == "PART"]) == 1
 

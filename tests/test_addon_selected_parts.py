@@ -20,7 +20,7 @@ def files(tmp_path_factory):
 @pytest.fixture
 def body_moves(files):
     """A predictor that says only candidate 0 (the largest part) moves."""
-    from blender_addon import operators
+    from blender_addon import background
     from ca2t_core.model.predictor import Predictor
 
     class BodyMoves(Predictor):
@@ -31,9 +31,9 @@ def body_moves(files):
             return dataclasses.replace(p, moving_parts=moving)
 
     S.fresh_blender(files["checkpoint"])
-    operators.set_predictor(bpy.context, BodyMoves(files["checkpoint"]))
+    background.set_predictor(bpy.context, BodyMoves(files["checkpoint"]))
     yield
-    operators._PREDICTORS.clear()
+    background._PREDICTORS.clear()
 
 
 def test_the_active_mesh_stays_the_body_and_keeps_its_loose_parts(files, body_moves):

@@ -55,8 +55,9 @@ def test_camera_angles_are_angle_properties_that_give_the_predicted_pose(transfe
 # ---- poll messages -----------------------------------------------------------------------------
 
 def _operators():
-    from blender_addon import joint_fix, joint_operators, operators, preferences
-    classes = (*operators.classes, *joint_operators.classes, *joint_fix.classes, *preferences.classes)
+    from blender_addon import export, joint_fix, joint_operators, operators, preferences
+    classes = (*operators.classes, *export.classes, *joint_operators.classes, *joint_fix.classes,
+               *preferences.classes)
     return [c for c in classes if issubclass(c, bpy.types.Operator)]
 
 
@@ -80,7 +81,7 @@ def _greyed_out(reasons: dict, situation: str) -> None:
 
 
 def test_every_operator_that_can_be_greyed_out_says_why(files):
-    from blender_addon import operators, preferences
+    from blender_addon import background, preferences
     reasons = {}
     S.fresh_blender(files["checkpoint"])
     bpy.context.scene.ca2t.image_path = str(files["photo"])
@@ -93,12 +94,12 @@ def test_every_operator_that_can_be_greyed_out_says_why(files):
     bpy.ops.object.mode_set(mode="EDIT")
     _greyed_out(reasons, "a result in Edit Mode")
     bpy.ops.object.mode_set(mode="OBJECT")
-    operators._RUNNING.append("a run")
+    background._RUNNING.append("a run")
     preferences._INSTALL["runner"] = SimpleNamespace(running=True)
     try:
         _greyed_out(reasons, "a prediction and an install running")
     finally:
-        operators._RUNNING.remove("a run")
+        background._RUNNING.remove("a run")
         preferences._INSTALL["runner"] = None
     assert set(reasons) == {c.bl_idname for c in _operators()}, "each one was greyed out somewhere"
     assert any("Object Mode" in m for m in reasons["object.ca2t_add_joint"])
