@@ -344,16 +344,29 @@ def hide_merged(body, others) -> None:
         obj.hide_render = True
 
 
-def load_image_array(path: str) -> np.ndarray:
+def load_image_array(path: str, box=None) -> np.ndarray:
     """(S, S, 3) uint8 RGB of the reference photo through the project's one image loader
     (``ca2t_core.formats.image_io.load_photo``: EXIF orientation, transparency on grey, 16-bit as
     display values, padded to a square). Blender's own loader is not used: it ignores EXIF and
-    reads 16-bit files as linear floats."""
-    from ca2t_core.formats.image_io import load_photo
+    reads 16-bit files as linear floats. ``box``: the Object Box (``object_box``), ``[x0, y0, x1,
+    y1]`` pixels of the upright photo, or None; the photo turns grey outside it (and its margin)
+    before the padding, as ``load_photo(path, box)`` does. A box outside the photo or with no area
+    raises ``InputError`` naming the Object Box."""
+    from ca2t_core.formats.image_io import check_box, grey_outside_box, load_photo, read_image, to_square
     path = bpy.path.abspath(path or "")
     if not path:
         raise InputError("no reference image: pick the photo of the object with its part moved")
-    return load_photo(path)
+    if box is None:
+        return load_photo(path)
+    rgb = read_image(path)
+    h, w = rgb.shape[:2]
+    return to_square(grey_outside_box(rgb, check_box(box, w, h, "the Object Box")))
+
+
+def object_box(scene) -> tuple | None:
+    """The scene's Object Box ``(x0, y0, x1, y1)`` when Use Object Box is on, else None."""
+    s = scene.ca2t
+    return tuple(int(v) for v in s.object_box) if s.use_object_box else None
 
 
 # ---- splitting -------------------------------------------------------------------------------

@@ -47,13 +47,14 @@ class OBJECT_OT_ca2t_add_joint(PredictionInBackground, ResultOperator, bpy.types
 
     # -- the steps of ``PredictionInBackground``: prepare (bpy), work (no bpy), finish (bpy) -----
     def prepare(self, context):
-        """Read the photo and the body for the network (``joints.prepare_joint``: its ``arrays``
-        are all the worker gets); returns (body, (image, arrays, seed))."""
+        """Read the photo (grey outside the scene's Object Box when it is on) and the body for the
+        network (``joints.prepare_joint``: its ``arrays`` are all the worker gets); returns (body,
+        (image, arrays, seed))."""
         if context.mode != "OBJECT":
             raise InputError("switch to Object Mode first")
         body = self.body(context)
         path = self.image or context.scene.ca2t.image_path
-        image = apply.load_image_array(path)
+        image = apply.load_image_array(path, apply.object_box(context.scene))
         self._inputs, self._path = joints.prepare_joint(context, body), path
         return body, (image, self._inputs.arrays, context.scene.ca2t.seed)
 

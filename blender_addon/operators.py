@@ -69,9 +69,10 @@ class OBJECT_OT_ca2t_transfer(PredictionInBackground, bpy.types.Operator):
 
     # -- the steps of ``PredictionInBackground``: prepare (bpy), work (no bpy), finish (bpy) ---------
     def prepare(self, context):
-        """Check the inputs, read the photo, bake the mesh (an earlier result stays until the new
-        one is ready); returns (body, (image, vertices, triangles, face areas, candidate parts,
-        seed, refine)) and keeps the baked mesh, the other parts and the photo's path."""
+        """Check the inputs, read the photo (grey outside the scene's Object Box when it is on),
+        bake the mesh (an earlier result stays until the new one is ready); returns (body, (image,
+        vertices, triangles, face areas, candidate parts, seed, refine)) and keeps the baked mesh,
+        the other parts and the photo's path."""
         active, others = _candidate_objects(context)
         if active is None or active.type != "MESH":
             raise InputError("select the mesh object to animate (the object at rest) and make it active")
@@ -80,7 +81,7 @@ class OBJECT_OT_ca2t_transfer(PredictionInBackground, bpy.types.Operator):
             if problem is not None:
                 raise InputError(problem)
         path = self.image or context.scene.ca2t.image_path
-        image = apply.load_image_array(path)
+        image = apply.load_image_array(path, apply.object_box(context.scene))
         if len(active.data.polygons) == 0 and active.ca2t.role != "BODY":
             raise InputError(f"'{active.name}' has no faces; transfer needs a surface mesh")
         # An earlier result stays until the new one is ready: the rest state is baked with the

@@ -50,6 +50,10 @@ class VIEW3D_PT_ca2t_transfer(_Panel, bpy.types.Panel):
         image = _image(s.image_path)
         if image is not None and image.preview is not None:
             col.template_icon(icon_value=image.preview.icon_id, scale=8.0)
+        col.prop(s, "use_object_box")
+        row = col.row(align=True)
+        row.active = s.use_object_box
+        row.prop(s, "object_box", text="")
         row = col.row(align=True)
         row.prop(s, "frame_start")
         row.prop(s, "frame_end")

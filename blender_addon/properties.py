@@ -24,6 +24,7 @@ from bpy.props import (
     FloatProperty,
     FloatVectorProperty,
     IntProperty,
+    IntVectorProperty,
     PointerProperty,
     StringProperty,
 )
@@ -222,6 +223,14 @@ class CA2T_SceneSettings(bpy.types.PropertyGroup):
     image_path: StringProperty(name="Reference Image", subtype="FILE_PATH", options=PATH_OPTIONS,
                                description="Photo of the object with its part moved",
                                update=_load_image)
+    use_object_box: BoolProperty(name="Object Box", default=False,
+                                 description="Tell where the object is in a busy photo: the network "
+                                             "reads the photo grey outside the box (and a small margin)")
+    object_box: IntVectorProperty(name="Object Box", size=4, min=0, default=(0, 0, 0, 0),
+                                  description="The object's box in the photo's pixels, the photo upright: "
+                                              "X0 Y0 (the top-left corner), X1 Y1 (one past the last "
+                                              "column and row); Transfer and Add Joint from Photo refuse "
+                                              "a box outside the photo or with no area")
     frame_start: IntProperty(name="Rest Frame", default=REST_FRAME, update=_rekey_scene,
                              description="Frame where the part is at rest")
     frame_end: IntProperty(name="Moved Frame", default=MOVED_FRAME, update=_rekey_scene,
