@@ -1,7 +1,8 @@
 """The bpy side of applying a prediction: read the mesh, split the part, pivot, keyframe, revert.
 
 Everything that is not moving data in and out of Blender is in ``ca2t_core.editing.articulation_plan``.
-The operators (``operators.py``) call these functions; so do the tests, through the operators.
+The operators (``operators``, ``joint_operators``, ``joints``) call these functions; so do the tests,
+through the operators.
 
 Frames: the mesh is read with modifiers applied (evaluated depsgraph) and put into world space
 before prediction, so the prediction's motion is in world coordinates and world units. The part
@@ -199,10 +200,9 @@ def _bake_joined(context, obj, others, depsgraph) -> bpy.types.Mesh:
 
 def _alive(datablock) -> bool:
     try:
-        datablock.name
+        return datablock.name is not None  # a freed datablock raises ReferenceError on any read
     except ReferenceError:
         return False
-    return True
 
 
 def not_editable(obj) -> str | None:
@@ -344,16 +344,29 @@ def hide_merged(body, others) -> None:
         obj.hide_render = True
 
 
-def load_image_array(path: str) -> np.ndarray:
+def load_image_array(path: str, box=None) -> np.ndarray:
     """(S, S, 3) uint8 RGB of the reference photo through the project's one image loader
     (``ca2t_core.formats.image_io.load_photo``: EXIF orientation, transparency on grey, 16-bit as
     display values, padded to a square). Blender's own loader is not used: it ignores EXIF and
-    reads 16-bit files as linear floats."""
-    from ca2t_core.formats.image_io import load_photo
+    reads 16-bit files as linear floats. ``box``: the Object Box (``object_box``), ``[x0, y0, x1,
+    y1]`` pixels of the upright photo, or None; the photo turns grey outside it (and its margin)
+    before the padding, as ``load_photo(path, box)`` does. A box outside the photo or with no area
+    raises ``InputError`` naming the Object Box."""
+    from ca2t_core.formats.image_io import check_box, grey_outside_box, load_photo, read_image, to_square
     path = bpy.path.abspath(path or "")
     if not path:
         raise InputError("no reference image: pick the photo of the object with its part moved")
-    return load_photo(path)
+    if box is None:
+        return load_photo(path)
+    rgb = read_image(path)
+    h, w = rgb.shape[:2]
+    return to_square(grey_outside_box(rgb, check_box(box, w, h, "the Object Box")))
+
+
+def object_box(scene) -> tuple | None:
+    """The scene's Object Box ``(x0, y0, x1, y1)`` when Use Object Box is on, else None."""
+    s = scene.ca2t
+    return tuple(int(v) for v in s.object_box) if s.use_object_box else None
 
 
 # ---- splitting -------------------------------------------------------------------------------
@@ -602,7 +615,7 @@ def store_result(body, part, arrow, original, hidden: list, split: SplitPlan, pr
         result.image_path = image_path
         result.parts.clear()
         for i, (probability, share, moving) in enumerate(zip(prediction.part_probabilities, split.shares,
-                                                             split.moving_parts)):
+                                                             split.moving_parts, strict=True)):
             item = result.parts.add()
             item.index, item.probability, item.movable_share = i, float(probability), float(share)
             item.moving, item.faces = bool(moving), int(split.part_counts[i])
@@ -996,7 +1009,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
         moving_parts=np.asarray(moving, bool), face_parts=poly_parts[source.tri_polygon])
     part = apply_prediction(context, body, source, prediction, image_path)
     # Keep the network's prediction on record, with the user's choice of parts.
-    for p, item, name in zip(d["parts"], r.parts, names):
+    for p, item, name in zip(d["parts"], r.parts, names, strict=True):
         p["split"] = bool(item.moving)
         item.name = name
     with suspended_updates():
