@@ -23,6 +23,10 @@ Used by the add-on (and so ``ca2t transfer``); ``read_image`` / ``to_square`` ar
 dataset code call for files and arrays, ``load_image`` the network's input at its resolution. numpy and
 Pillow only.
 
+Back from the network's square to the photo: ``square_window`` says where a photo lies in its
+padded square (the inverse of ``to_square``'s padding and scaling), ``from_square`` resamples a
+map of the square (a mask at the network's resolution) onto the photo's pixels.
+
 Where the object is, when the photo is busy (``ca2t transfer --box X0 Y0 X1 Y1``): everything
 outside the object's box (plus :data:`BOX_MARGIN`) becomes the same flat grey before the photo
 goes to the network. The photo keeps its size, so its camera geometry is exactly the photo's
@@ -41,8 +45,8 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["BACKGROUND", "BOX_MARGIN", "MAX_PIXELS", "MAX_SQUARE_SIDE", "MIN_BOX_SIDE", "MIN_SIDE", "check_box",
-           "check_size", "composite", "grey_outside_box", "grey_outside_mask", "load_image", "load_photo", "read_image",
-           "to_square"]
+           "check_size", "composite", "from_square", "grey_outside_box", "grey_outside_mask", "load_image",
+           "load_photo", "read_image", "square_window", "to_square"]
 
 MIN_SIDE = 32
 MAX_PIXELS = 80_000_000      # 80 megapixels (e.g. 10000 x 8000): about 240 MB decoded
@@ -143,6 +147,44 @@ def to_square(rgb: np.ndarray, background=BACKGROUND) -> np.ndarray:
     y, x = (s - h) // 2, (s - w) // 2
     out[y:y + h, x:x + w] = rgb[..., :3]
     return out
+
+
+def square_window(height: int, width: int) -> tuple:
+    """``(u0, v0, u1, v1)``: where a ``height`` x ``width`` photo lies in the square
+    :func:`to_square` pads it to, as fractions of the square's side (x right, y down; the whole
+    square is (0, 0, 1, 1)), the same offsets and scaling ``to_square`` applies, pixel for pixel."""
+    h, w = int(height), int(width)
+    if h == w:
+        return 0.0, 0.0, 1.0, 1.0
+    if max(h, w) > MAX_SQUARE_SIDE:
+        k = MAX_SQUARE_SIDE / max(h, w)
+        h, w = max(1, round(h * k)), max(1, round(w * k))
+    s = max(h, w)
+    y, x = (s - h) // 2, (s - w) // 2
+    return x / s, y / s, (x + w) / s, (y + h) / s
+
+
+def from_square(square_map: np.ndarray, photo_size, size=None) -> np.ndarray:
+    """(h, w) float32: ``square_map`` (R, R), a map over the padded square of a photo of
+    ``photo_size`` (H, W) (the network's input at any resolution R), resampled (bilinear, pixel
+    centres) onto the photo's pixels; ``size`` (h, w): a scaled copy of the photo's frame
+    (default ``photo_size``). The inverse of :func:`load_image`'s padding and resizing."""
+    m = np.asarray(square_map, dtype=np.float32)
+    if m.ndim != 2 or m.shape[0] != m.shape[1]:
+        raise ValueError(f"a map of the square network input must be (R, R), got {m.shape}")
+    r = m.shape[0]
+    h, w = (int(v) for v in (photo_size if size is None else size))
+    u0, v0, u1, v1 = square_window(*photo_size)
+    x = (u0 + (np.arange(w) + 0.5) / w * (u1 - u0)) * r - 0.5   # map pixel coordinates
+    y = (v0 + (np.arange(h) + 0.5) / h * (v1 - v0)) * r - 0.5
+    x0 = np.clip(np.floor(x).astype(np.int64), 0, r - 1)
+    y0 = np.clip(np.floor(y).astype(np.int64), 0, r - 1)
+    x1, y1 = np.minimum(x0 + 1, r - 1), np.minimum(y0 + 1, r - 1)
+    fx = np.clip(x - x0, 0.0, 1.0).astype(np.float32)[None, :]
+    fy = np.clip(y - y0, 0.0, 1.0).astype(np.float32)[:, None]
+    top = m[y0][:, x0] * (1 - fx) + m[y0][:, x1] * fx
+    bottom = m[y1][:, x0] * (1 - fx) + m[y1][:, x1] * fx
+    return (top * (1 - fy) + bottom * fy).astype(np.float32)
 
 
 def check_box(box, width: int, height: int, name: str = "--box") -> tuple:

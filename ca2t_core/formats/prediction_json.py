@@ -12,7 +12,10 @@ The layout (docs/conventions.md, "The prediction JSON"): ``format`` (:data:`FORM
 ``motion_normalized`` (the same in the normalized object frame), ``pose`` (camera, degrees),
 ``parts`` [{``faces``, ``probability``, ``movable_share``, ``moving``[, ``split``]}],
 ``normalization`` (``center``, ``scale``), ``hypotheses`` (ranked, best first; absent
-unrefined) and ``refine_settings`` (every tuning value refinement ran with, null unrefined).
+unrefined), ``refine_settings`` (every tuning value refinement ran with, null unrefined) and
+``masks`` (where the object and moving-part masks refinement scored against came from,
+``{"object": ..., "part": ...}``; not the masks themselves; absent where refinement drew no
+render, and in predictions written before the field, which read the same).
 
 A dict without ``format`` was written before the field existed (a .blend saved by an earlier
 version, an older ``--json``): its fields are the same, so it is read as it is. A ``format`` of
@@ -54,6 +57,9 @@ def encode(prediction, faces: bool = True) -> dict:
         out["hypotheses"] = [h.to_dict() for h in prediction.hypotheses]
     settings = getattr(prediction, "refine_settings", None)
     out["refine_settings"] = None if settings is None else settings.to_dict()
+    masks = getattr(prediction, "masks", None)
+    if masks is not None:
+        out["masks"] = masks.to_dict()
     return out
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, WeightsError
+from ..formats.photo_masks import PhotoMasks
 from ..geometry.camera import UNIT_BOX_RADIUS, CameraPose, fit_distance
 from ..geometry.frame import Normalization
 from ..geometry.motion import MotionParams
@@ -40,7 +41,10 @@ class Prediction:
     (the frame of the vertices given), canonical sign (magnitude >= 0); ``motion_normalized``:
     the same in the normalized frame; ``part_probabilities`` (P,) mean P(movable) of each
     candidate's points; ``part_movable_share`` (P,) share of its points called movable;
-    ``moving_parts`` (P,) bool; ``face_parts`` (F,) int64 candidate id per face (ids 0..P-1).
+    ``moving_parts`` (P,) bool; ``face_parts`` (F,) int64 candidate id per face (ids 0..P-1);
+    ``masks``: the object and moving-part masks refinement scored against, on the photo's pixels,
+    and where they came from (``formats.photo_masks.PhotoMasks``; None where refinement drew
+    no render: modes "raw" and "snap").
     """
 
     pose: CameraPose
@@ -54,6 +58,7 @@ class Prediction:
     point_probabilities: np.ndarray = field(default=None, repr=False)  # (P, K) or (F,) per face
     hypotheses: list = field(default_factory=list, repr=False)  # refine.Hypothesis, best first ([] unrefined)
     refine_settings: RefineSettings = field(default=None, repr=False)  # what refinement ran with (None unrefined)
+    masks: PhotoMasks = field(default=None, repr=False)
 
     def moving_faces(self) -> np.ndarray:
         """(F,) bool: faces of the moving parts."""
@@ -80,6 +85,8 @@ class PointPrediction:
     # masks of the pixel-aligned model's 2D heads (None for a model without them)
     object_mask: np.ndarray = field(default=None, repr=False)
     part_mask: np.ndarray = field(default=None, repr=False)
+    # after refinement (mode "full"): the masks it scored against, on the square input
+    masks: PhotoMasks = field(default=None, repr=False)
 
 
 def _pad(a: np.ndarray, n: int) -> np.ndarray:
@@ -267,11 +274,16 @@ class Predictor:
         add-on does), so that a million-face mesh is not measured twice. ``box``: where the
         object is in a busy photo, ``[x0, y0, x1, y1]`` pixels of ``image`` as given (the upright
         file, or the array): everything outside it turns grey first (:func:`photo_in_box`).
+        ``Prediction.masks`` are on the pixels of ``image`` as given, the same frame as ``box``.
         """
+        from ..formats.image_io import read_image
         from ..geometry.pseudo_parts import pseudo_parts
         from ..geometry.sampling import face_areas as areas_of
         from ..geometry.sampling import sample_labeled, sample_per_part
         v, f, used_vertices = _check_mesh(vertices, faces)
+        if isinstance(image, (str, os.PathLike)):
+            image = read_image(image)  # read once; its (upright) pixels are the masks' frame
+        photo_size = np.shape(image)[:2]
         if box is not None:
             image = photo_in_box(image, box)
         if face_parts is None:
@@ -316,11 +328,13 @@ class Predictor:
             pp, moving, hypotheses = self.refine_points(image, pp, pts, lab, mean, moving, mode,
                                                         object_mask, part_mask)
             pose = hypotheses[0].pose
+        masks = None if pp.masks is None else pp.masks.with_photo_size(photo_size)
         motion = norm.motion_from_normalized(pp.motion).canonical()
         return Prediction(pose=pose, motion=motion, motion_normalized=pp.motion,
                           normalization=norm, part_probabilities=mean, part_movable_share=share,
                           moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs,
-                          hypotheses=hypotheses, refine_settings=None if mode == "raw" else self.refine_settings)
+                          hypotheses=hypotheses, refine_settings=None if mode == "raw" else self.refine_settings,
+                          masks=masks)
 
     # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refinement.refine) ------
     def refine_points(self, image, pp: PointPrediction, points, labels, part_probabilities, moving,
@@ -331,12 +345,15 @@ class Predictor:
         the input unchanged (one hypothesis). Masks: (H, W) [0, 1] maps of the network input
         image, else the network's own (``pp.object_mask`` / ``pp.part_mask``) where it has
         them, the moving part's from the :attr:`mask_estimator` (drawn at the pose branch's
-        camera) where there is one, else a foreground estimate from the photo. ``true_pose`` / ``true_parts``: the
+        camera) where there is one, else a foreground estimate from the photo; the returned
+        PointPrediction's ``masks`` (mode "full") are those refinement scored against, on the
+        square input (``photo_size`` that of ``image``). ``true_pose`` / ``true_parts``: the
         oracle camera and moving parts of ``ca2t evaluate --oracle`` (see ``refine.refine``)."""
         from ..formats.image_io import load_image
         from ..refinement.refine import refine as refine_hypotheses
         mode = self.refine_mode if mode is None else refine_mode_of(mode)
         masks_from = "given" if part_mask is not None else "model"
+        object_from = "given" if object_mask is not None else "model"
         object_mask = getattr(pp, "object_mask", None) if object_mask is None else object_mask
         part_mask = getattr(pp, "part_mask", None) if part_mask is None else part_mask
         img = load_image(image, self.config.resolution) if mode == "full" else None
@@ -348,8 +365,22 @@ class Predictor:
                                  critic=self.critic if mode == "full" else None, true_pose=true_pose,
                                  true_parts=true_parts, settings=self.refine_settings)
         best = hyps[0]
-        out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability)
+        masks = _scored_masks(img, object_mask, part_mask, object_from, masks_from) if mode == "full" else None
+        out = PointPrediction(best.pose.angles(), best.motion, pp.point_probabilities, pp.type_probability,
+                              masks=masks)
         return out, best.moving_parts.copy(), hyps
+
+
+def _scored_masks(img, object_mask, part_mask, object_from: str, part_from: str) -> PhotoMasks:
+    """The masks render-and-compare scored ``img`` (R, R, 3), the network input, against, as
+    ``render_compare.Targets`` chooses them, at R: ``PhotoMasks`` of the square."""
+    from ..refinement.render_compare import Targets
+    size = img.shape[0]
+    targets = Targets.from_inputs(img, object_mask, part_mask, size=size)
+    return PhotoMasks(targets.object.astype(np.float32),
+                      None if targets.part is None else targets.part.astype(np.float32),
+                      "photo" if targets.estimated else object_from,
+                      None if targets.part is None else part_from, (size, size))
 
 
 def photo_in_box(image, box) -> np.ndarray:
