@@ -647,13 +647,15 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
     fields_before = _plain_fields(result)
     data_before, fake_user_before = body.data, body.data.use_fake_user
     modifiers_before = [(m.name, m.show_viewport, m.show_render) for m in body.modifiers]
-    known = {"objects": _ids(bpy.data.objects), "actions": _ids(bpy.data.actions), "meshes": _ids(bpy.data.meshes)}
+    known = {kind: _ids(getattr(bpy.data, kind)) for kind in ("objects", "actions", "meshes", "images")}
     try:
         part_mesh, body_mesh = split_meshes(body, source, split)
         live = getattr(source, "live_modifiers", ())
         original, hidden = swap_body_mesh(body, body_mesh, live)
         part, arrow = make_part_objects(body, part_mesh, source.world, live)
         store_result(body, part, arrow, original, hidden, split, prediction, image_path)
+        from . import preview  # the masks refinement scored against, drawn on the photo (None: Refine off)
+        result.mask_preview = preview.mask_overlay_image(body.name + " masks", prediction, image_path)
         rekey(body, context.scene)
         records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
     except BaseException:
@@ -665,7 +667,7 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
             _show_modifiers(body, modifiers_before)
             for name, value in fields_before.items():
                 setattr(result, name, value)
-            for kind in ("objects", "actions", "meshes"):  # what the steps made, users first
+            for kind in ("objects", "actions", "meshes", "images"):  # what the steps made, users first
                 collection = getattr(bpy.data, kind)
                 for datablock in [d for d in collection if d.as_pointer() not in known[kind]]:
                     collection.remove(datablock)
@@ -848,6 +850,7 @@ def revert(body) -> None:
         r.hidden_modifiers = ""
         r.parts.clear()
         r.prediction_json = ""
+        r.mask_preview = None  # the overlay, nobody's now, is not saved with the file
         r.joints.clear()
         r.loaded_joint = r.active_joint = 0
 
@@ -966,6 +969,10 @@ def discard_aside(aside: SetAside | None) -> None:
         _remove_with_its_data(obj)
     if _alive(aside.data) and aside.data.users == 0:
         bpy.data.meshes.remove(aside.data)
+    overlays = [aside.values.get("mask_preview")] + [j.get("mask_preview") for j in aside.values.get("joints", [])]
+    for image in dict.fromkeys(o for o in overlays if o is not None):
+        if _alive(image) and image.users == 0:
+            bpy.data.images.remove(image)
 
 
 def resplit(context, body, moving) -> bpy.types.Object:
@@ -976,7 +983,7 @@ def resplit(context, body, moving) -> bpy.types.Object:
     from ca2t_core.model.predictor import Prediction  # numpy-only module level: no torch needed
     r = body.ca2t
     d = unpack_prediction(r.prediction_json)
-    motion, image_path = current_motion(body), r.image_path
+    motion, image_path, overlay = current_motion(body), r.image_path, r.mask_preview
     names = [item.name for item in r.parts]
     revert(body)
     source = read_source(body, context.evaluated_depsgraph_get())
@@ -1001,6 +1008,9 @@ def resplit(context, body, moving) -> bpy.types.Object:
         item.name = name
     with suspended_updates():
         r.prediction_json = pack_prediction(d)
+        r.mask_preview = overlay  # the same photo and masks: the overlay stays
+        if len(r.joints):
+            r.joints[min(r.loaded_joint, len(r.joints) - 1)].mask_preview = overlay
     return part
 
 

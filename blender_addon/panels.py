@@ -116,7 +116,8 @@ class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
 class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
     """The hypotheses refinement ranked, best first by the score that ranks them (the joint
     critic's, the mask match and the prior together), each saying which part moves and how; the
-    shown one is marked, Next Hypothesis walks them in this order."""
+    shown one is marked, Next Hypothesis walks them in this order. Above them, the photo with the
+    masks they were scored against (``preview.mask_overlay_image``)."""
 
     bl_label = "Hypotheses"
 
@@ -125,6 +126,10 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
         body = apply.result_body(context.active_object)
         hyps, active = hypotheses.stored(body)
         col = self.layout.column(align=True)
+        overlay = body.ca2t.mask_preview
+        if overlay is not None and overlay.preview is not None:
+            col.template_icon(icon_value=overlay.preview.icon_id, scale=8.0)
+            col.label(text=overlay.get("ca2t_mask_caption", ""))
         if not hyps:
             col.label(text="None kept (Refine was off)")
             return

@@ -123,6 +123,7 @@ class CA2T_Joint(bpy.types.PropertyGroup):
     magnitude: FloatProperty(name="Magnitude")
     image_path: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS)
     prediction_json: StringProperty()
+    mask_preview: PointerProperty(type=bpy.types.Image, name="Mask Overlay")
     azimuth: FloatProperty(subtype="ANGLE")
     elevation: FloatProperty(subtype="ANGLE")
     inplane: FloatProperty(subtype="ANGLE")
@@ -211,6 +212,9 @@ class CA2T_Result(bpy.types.PropertyGroup):
     parts: CollectionProperty(type=CA2T_PartProbability)
     image_path: StringProperty(name="Image", subtype="FILE_PATH", options=PATH_OPTIONS)
     prediction_json: StringProperty(description="The prediction as the predictor returned it")
+    mask_preview: PointerProperty(type=bpy.types.Image, name="Mask Overlay",
+                                  description="The photo with the masks refinement scored against (packed "
+                                              "into the .blend; preview.mask_overlay_image)")
     # Several joints: one record each; the fields above hold joint ``loaded_joint`` (joints.py).
     joints: CollectionProperty(type=CA2T_Joint)
     active_joint: IntProperty(name="Joint", min=0, update=_switch_joint,

@@ -35,7 +35,7 @@ def suspended_updates():
 
 # The per-joint fields of CA2T_Result (and of CA2T_Joint); ``parts`` is copied item by item.
 JOINT_FIELDS = ("part", "arrow", "mesh_pivot", "motion_type", "axis", "pivot", "magnitude",
-                "image_path", "prediction_json", "azimuth", "elevation", "inplane", "fov",
+                "image_path", "prediction_json", "mask_preview", "azimuth", "elevation", "inplane", "fov",
                 "cam_distance", "norm_center", "norm_scale")
 PART_FIELDS = ("index", "probability", "movable_share", "moving", "faces", "name")
 

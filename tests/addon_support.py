@@ -70,6 +70,48 @@ def write_photo(path, size: int = 64, seed: int = 0) -> Path:
     return Path(path)
 
 
+def square_block(rows_cols, resolution: int = 32) -> np.ndarray:
+    """(R, R) float32 map of the network's square input, 1 in the block (r0, r1, c0, c1)."""
+    m = np.zeros((resolution, resolution), np.float32)
+    r0, r1, c0, c1 = rows_cols
+    m[r0:r1, c0:c1] = 1.0
+    return m
+
+
+def block_in_photo(rows_cols, photo_size, resolution: int = 32) -> np.ndarray:
+    """(H, W) bool: the pixels of a ``photo_size`` photo whose centre, placed in the square the
+    photo is padded to and scaled to ``resolution``, falls in the block (worked out here, not
+    with the library's mapping)."""
+    h, w = photo_size
+    s = max(h, w)
+    ys = (np.arange(h) + (s - h) // 2 + 0.5) * resolution / s
+    xs = (np.arange(w) + (s - w) // 2 + 0.5) * resolution / s
+    r0, r1, c0, c1 = rows_cols
+    return ((ys >= r0) & (ys < r1))[:, None] & ((xs >= c0) & (xs < c1))[None, :]
+
+
+def heads_predictor(checkpoint, object_block, part_block):
+    """A Predictor on ``checkpoint`` (the untrained tiny network) whose 2D heads say the object and
+    the moving part are these blocks of the square input (``square_block``); no critic, no
+    mask estimator."""
+    from ca2t_core.model.predictor import Predictor
+
+    class WithHeads(Predictor):
+        def predict_points(self, *args):
+            pp = super().predict_points(*args)
+            pp.object_mask, pp.part_mask = square_block(object_block), square_block(part_block)
+            return pp
+    return WithHeads(checkpoint, critic=False, mask_estimator=False)
+
+
+def tinted(shown: np.ndarray, photo: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixels of ``shown`` that are ``photo``'s blended towards the moving part's
+    tint (``photo_masks.draw_overlay``)."""
+    from ca2t_core.formats.photo_masks import PART_TINT, TINT_ALPHA
+    blend = np.round((1 - TINT_ALPHA) * photo.astype(float) + TINT_ALPHA * np.array(PART_TINT)).astype(np.uint8)
+    return (shown == blend).all(2) & (shown != photo).any(2)
+
+
 def mesh_object(bpy, mesh, name: str = "cabinet"):
     """A Blender mesh object from a ``ca2t_core`` Mesh (one material slot per material)."""
     me = bpy.data.meshes.new(name)

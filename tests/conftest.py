@@ -36,6 +36,7 @@ SLOW_FILES = {
     "test_transfer_preview.py", "test_transfer_safety.py", "test_addon_edit_mode.py", "test_addon_gltf_scale.py",
     "test_addon_labels_and_reports.py", "test_addon_linked.py", "test_addon_render_modifiers.py",
     "test_addon_selected_parts.py", "test_addon_transfer_again.py", "test_user_blender.py",
+    "test_addon_mask_preview.py",
 }
 
 
