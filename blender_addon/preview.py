@@ -195,22 +195,23 @@ def render_overview(context, body, path: str, size=(960, 640), azimuth: float = 
     return path
 
 
-def side_by_side(left: np.ndarray, right: np.ndarray, labels=("input photo", "result")) -> np.ndarray:
-    """Two (H, W, 3) uint8 images next to each other at the same height, captioned when Pillow
-    is there. Returns (H', W', 3) uint8."""
+def side_by_side(images, labels=()) -> np.ndarray:
+    """(H, W, 3) uint8 images next to each other at the same height (the first one's sizes
+    kept, the others scaled to it), each captioned with its entry of ``labels``. Returns
+    (H', W', 3) uint8: an 8 px margin around and between them, 22 px of caption under them."""
     from PIL import Image, ImageDraw
-    h = max(left.shape[0], right.shape[0])
+    h = max(a.shape[0] for a in images)
     ims = []
-    for a in (left, right):
+    for a in images:
         im = Image.fromarray(a)
         if im.height != h:
             im = im.resize((round(im.width * h / im.height), h), Image.BILINEAR)
         ims.append(im)
     pad, cap = 8, 22
-    out = Image.new("RGB", (ims[0].width + ims[1].width + 3 * pad, h + 2 * pad + cap), (30, 30, 30))
+    out = Image.new("RGB", (sum(im.width for im in ims) + (len(ims) + 1) * pad, h + 2 * pad + cap), (30, 30, 30))
     x = pad
     draw = ImageDraw.Draw(out)
-    for im, label in zip(ims, labels):
+    for im, label in zip(ims, list(labels) + [""] * len(ims)):
         out.paste(im, (x, pad))
         draw.text((x + 4, h + pad + 4), label, fill=(230, 230, 230))
         x += im.width + pad

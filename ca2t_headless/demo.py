@@ -5,8 +5,9 @@ render of it with its door open, made by ``examples/make_example.py``), writes
 
 - ``out/demo.glb``: the cabinet with the door split off, pivoted and animated,
 - ``out/demo.json``: the prediction,
-- ``out/demo_preview.png``: the input photo beside a render of the articulated result from the
-  predicted camera (``ca2t transfer --preview``),
+- ``out/demo_preview.png``: the input photo, a render of the articulated result from the
+  predicted camera and the photo with the masks refinement scored against
+  (``ca2t transfer --preview``),
 
 and prints the prediction next to what the example was rendered with (``examples/example.json``).
 bpy is imported inside :func:`run` only.

@@ -12,7 +12,9 @@ panel: Transfer Articulation, then Export glTF (and URDF). The JSON is the predi
 world coordinates of the imported mesh (``motion``), in the normalized frame
 (``motion_normalized``), the camera ``pose`` and the candidate ``parts`` (``faces`` are polygon
 indices of the imported mesh, in file order for OBJ/PLY/STL). ``--preview`` writes what the
-demo shows: the (first) photo beside the result drawn from the predicted camera at the moved frame.
+demo shows: the (first) photo, the result drawn from the predicted camera at the moved frame, and
+the photo with the masks refinement scored the hypotheses against (the moving part tinted, the
+object outlined).
 
 ``--box X0 Y0 X1 Y1`` (once per ``--image``, in order): where the object is in a busy photo, in
 its pixels (upright, X1 / Y1 one past the last column / row). Outside it (and a small margin) the
@@ -58,8 +60,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="where the object is in a busy photo, in its pixels (top-left X0 Y0, bottom-right "
                         "X1 Y1): the rest of the photo turns grey before the network reads it; once per "
                         "--image, in the same order")
-    p.add_argument("--preview", help="write the photo beside the result drawn from the predicted camera "
-                                     "here (PNG), as the demo does")
+    p.add_argument("--preview", help="write the photo, the result drawn from the predicted camera and the "
+                                     "masks refinement scored against side by side here (PNG), as the demo does")
     p.add_argument("--urdf", help="also write a URDF folder here")
     p.add_argument("--urdf-frame", choices=("blender", "partnet"), default="blender",
                    help="URDF frame: blender (model.urdf, +Z up, front -Y, the default) or partnet "
@@ -354,7 +356,8 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
     earlier parts were split off). ``mjcf``: an MJCF folder; ``urdf_frame``: ``blender`` or
     ``partnet``. ``boxes``: None, or one object box ``[x0, y0, x1, y1]`` (photo pixels) or None
     per image: the photo is grey outside it (``--box``). ``preview``: a PNG of the first photo beside
-    the result drawn from its predicted camera (:func:`write_preview`).
+    the result drawn from its predicted camera and the masks refinement scored against
+    (:func:`write_preview`).
     """
     images = [image] if isinstance(image, (str, os.PathLike)) else list(image)
     if not images:
@@ -439,16 +442,29 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
 
 
 def write_preview(body, photo, path) -> Path:
-    """The input ``photo`` beside the result on ``body`` rendered from its predicted camera (the
-    scene ``transfer`` left in the current bpy session), written to ``path`` as PNG: (H + 38,
-    2 W + 24) for an (H, W) photo (captions and margins)."""
+    """Three views side by side, written to ``path`` as PNG: the input ``photo`` (upright, as the
+    network read it), the result on ``body`` rendered from its predicted camera (the scene
+    ``transfer`` left in the current bpy session), and the photo with the masks refinement scored
+    the hypotheses against (the moving part tinted, the object outlined; the first joint's
+    overlay the add-on stored, ``blender_addon.preview.mask_overlay_image``; the photo as it is,
+    captioned so, where there are none: refinement off). (H + 38, 3 W + 32) for an (H, W) photo."""
     import bpy
     import numpy as np
     from PIL import Image
 
-    from blender_addon import preview
-    rgb = np.asarray(Image.open(photo).convert("RGB"))
+    from blender_addon import joints, preview
+    from ca2t_core.formats.image_io import read_image
+    from ca2t_core.formats.photo_masks import caption
+    rgb = read_image(photo)
     render = preview.render_predicted_view(bpy.context, body, size=(rgb.shape[1], rgb.shape[0]))
-    Image.fromarray(preview.side_by_side(rgb, render, ("input photo", "transferred, predicted camera"))).save(
-        path, format="PNG")
+    records = joints.joint_records(body)
+    stored = records[0].mask_preview if records else body.ca2t.mask_preview
+    if stored is not None:
+        overlay, words = preview.overlay_pixels(stored), stored.get(preview.MASK_CAPTION, "")
+        if overlay.shape[:2] != rgb.shape[:2]:  # stored at most OVERLAY_SIDE a side
+            overlay = np.asarray(Image.fromarray(overlay).resize((rgb.shape[1], rgb.shape[0]), Image.BILINEAR))
+    else:
+        overlay, words = rgb, caption(None)
+    panels = preview.side_by_side([rgb, render, overlay], ("input photo", "transferred, predicted camera", words))
+    Image.fromarray(panels).save(path, format="PNG")
     return Path(path)

@@ -1,6 +1,7 @@
-"""``ca2t transfer --preview PNG`` writes what the demo shows: the photo beside the result drawn
-from the predicted camera, so a command-line user sees the answer too; it never overwrites an
-input and is refused up front when it cannot be a PNG."""
+"""``ca2t transfer --preview PNG`` writes what the demo shows: the photo, the result drawn from
+the predicted camera and the photo with the masks refinement scored against (the moving part
+tinted where its mask is), so a command-line user sees the answer and why it won; it never
+overwrites an input and is refused up front when it cannot be a PNG."""
 import subprocess
 import sys
 
@@ -27,9 +28,11 @@ def inputs(tmp_path_factory):
             "checkpoint": S.tiny_checkpoint(d / "tiny.pt", seed=1)}
 
 
-def test_the_preview_is_the_photo_beside_the_result_from_the_predicted_camera(inputs, tmp_path):
+def test_the_preview_is_the_photo_the_result_and_the_masks_side_by_side(inputs, tmp_path):
     pytest.importorskip("bpy")
     from PIL import Image
+
+    from ca2t_core.formats.photo_masks import OUTLINE
     preview = tmp_path / "shown" / "preview.png"
     proc = subprocess.run([sys.executable, "-m", "ca2t_core", "transfer", "--mesh", str(inputs["obj"]),
                            "--image", str(inputs["photo"]), "--out", str(tmp_path / "out.glb"),
@@ -39,12 +42,45 @@ def test_the_preview_is_the_photo_beside_the_result_from_the_predicted_camera(in
     assert str(preview) in proc.stdout                      # named among what was written
     with Image.open(preview) as im:
         assert im.format == "PNG"
-        assert im.size == (2 * 64 + 24, 64 + 38)            # two 64 px views, margins and captions
+        assert im.size == (3 * 64 + 32, 64 + 38)            # three 64 px views, margins and captions
         shown = np.asarray(im.convert("RGB"))
     photo = np.asarray(Image.open(inputs["photo"]).convert("RGB"))
     np.testing.assert_array_equal(shown[8:8 + 64, 8:8 + 64], photo)   # the photo on the left, as it is
-    right = shown[8:8 + 64, 64 + 16:2 * 64 + 16].astype(int)
-    assert right.std() > 5                                   # the render on the right is not blank
+    middle = shown[8:8 + 64, 64 + 16:2 * 64 + 16].astype(int)
+    assert middle.std() > 5                                  # the render in the middle is not blank
+    # The untrained network has no mask heads: the object is the photo's foreground estimate,
+    # outlined; no part mask, so nothing tinted.
+    right = shown[8:8 + 64, 2 * 64 + 24:3 * 64 + 24]
+    assert ((right == photo).all(2) | (right == OUTLINE).all(2)).all()
+
+
+def test_the_masks_panel_tints_the_photo_where_the_part_mask_is(tmp_path):
+    """A wide photo (the network reads it padded to a square) and 2D heads that put the moving
+    part at a known block of the square: the third view tints those photo pixels."""
+    pytest.importorskip("bpy")
+    from PIL import Image
+
+    from ca2t_core.formats.objfile import write_obj
+    from ca2t_core.geometry.articulated import Mesh
+    from ca2t_core.geometry.frame import canonical_to_partnet
+    from ca2t_headless.transfer import transfer
+    mesh = S.cabinet().mesh()
+    write_obj(tmp_path / "cabinet.obj", Mesh(canonical_to_partnet(mesh.vertices), mesh.faces, mesh.material_ids,
+                                             mesh.materials))
+    h, w = 64, 96
+    photo = np.random.default_rng(4).integers(0, 256, (h, w, 3), dtype=np.uint8)
+    Image.fromarray(photo).save(tmp_path / "wide.png")
+    checkpoint = S.tiny_checkpoint(tmp_path / "tiny.pt", seed=1)
+    part_block = (12, 18, 18, 28)
+    transfer(tmp_path / "cabinet.obj", tmp_path / "wide.png", tmp_path / "o.glb", preview=tmp_path / "p.png",
+             predictor=S.heads_predictor(checkpoint, (8, 24, 2, 30), part_block), checkpoint=checkpoint)
+    shown = np.asarray(Image.open(tmp_path / "p.png").convert("RGB"))
+    assert shown.shape == (h + 38, 3 * w + 32, 3)
+    right = shown[8:8 + h, 2 * w + 24:3 * w + 24]
+    tinted, part = S.tinted(right, photo), S.block_in_photo(part_block, (h, w))
+    assert not (tinted & ~part).any() and tinted.sum() >= part.sum() - 4
+    box = [(int(a.min()), int(a.max())) for a in np.nonzero(tinted)]
+    assert box == [(int(a.min()), int(a.max())) for a in np.nonzero(part)]
 
 
 def test_a_preview_on_the_photo_is_refused_and_the_photo_kept(inputs):
