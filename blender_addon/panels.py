@@ -116,8 +116,7 @@ class VIEW3D_PT_ca2t_result(_ResultPanel, bpy.types.Panel):
 class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
     """The hypotheses refinement ranked, best first by the score that ranks them (the joint
     critic's, the mask match and the prior together), each saying which part moves and how; the
-    shown one is marked, Next Hypothesis walks them in this order. Above them, the photo with the
-    masks they were scored against (``preview.mask_overlay_image``)."""
+    shown one is marked, Next Hypothesis walks them in this order."""
 
     bl_label = "Hypotheses"
 
@@ -126,10 +125,6 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
         body = apply.result_body(context.active_object)
         hyps, active = hypotheses.stored(body)
         col = self.layout.column(align=True)
-        overlay = body.ca2t.mask_preview
-        if overlay is not None and overlay.preview is not None:
-            col.template_icon(icon_value=overlay.preview.icon_id, scale=8.0)
-            col.label(text=overlay.get("ca2t_mask_caption", ""))
         if not hyps:
             col.label(text="None kept (Refine was off)")
             return
@@ -145,6 +140,23 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
             op.index = i
             row.label(text=hypotheses.score_text(h))
         self.layout.operator("object.ca2t_next_hypothesis", icon="FORWARD").index = -1
+
+
+class VIEW3D_PT_ca2t_masks(_ResultPanel, bpy.types.Panel):
+    """Why the hypotheses rank as they do: the photo with the masks they were scored against (the
+    moving part tinted, the object outlined; ``preview.mask_overlay_image``) and where each came
+    from."""
+
+    bl_label = "Photo Masks"
+
+    def draw(self, context):
+        overlay = apply.result_body(context.active_object).ca2t.mask_preview
+        col = self.layout.column(align=True)
+        if overlay is None or overlay.preview is None:
+            col.label(text="None (Refine was off)")
+            return
+        col.template_icon(icon_value=overlay.preview.icon_id, scale=8.0)
+        col.label(text=overlay.get("ca2t_mask_caption", ""))
 
 
 class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):
@@ -197,5 +209,5 @@ def part_probability_text(probability: float) -> str:
 
 
 classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_advanced, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_hypotheses,
-           VIEW3D_PT_ca2t_parts,
+           VIEW3D_PT_ca2t_masks, VIEW3D_PT_ca2t_parts,
            VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export)

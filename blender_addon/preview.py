@@ -1,7 +1,7 @@
 """Still renders of a transfer result: the view from the predicted camera (the demo's preview)
 and a viewport-like overview (the docs figure). Workbench, so they take a fraction of a second.
 And the picture of the masks refinement scored against (:func:`mask_overlay_image`), which the
-Hypotheses panel shows: an image datablock packed into the .blend, no file on disk.
+Photo Masks panel shows: an image datablock packed into the .blend, no file on disk.
 
 Empties are not rendered, so the overview swaps the axis arrow for a small arrow mesh while it
 renders and removes it afterwards.

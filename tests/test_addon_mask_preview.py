@@ -1,4 +1,4 @@
-"""The Hypotheses panel shows the photo with the masks refinement scored against, so the user
+"""The Photo Masks panel shows the photo with the masks refinement scored against, so the user
 sees why the answer won: after a transfer the result holds that overlay as an image packed into
 the .blend (nothing written beside the user's files), each joint its own; it is there after the
 file is reopened, goes with Refine off, and the moving part's tint sits on the photo pixels the
@@ -69,7 +69,7 @@ class _Layout:
 def _panel_rows():
     from blender_addon import panels
     rows = []
-    panels.VIEW3D_PT_ca2t_hypotheses.draw(SimpleNamespace(layout=_Layout(rows)), bpy.context)
+    panels.VIEW3D_PT_ca2t_masks.draw(SimpleNamespace(layout=_Layout(rows)), bpy.context)
     return rows
 
 
@@ -115,7 +115,7 @@ def test_refine_off_shows_none_transfer_again_drops_the_old_one_toggling_a_part_
     assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
     assert body.ca2t.mask_preview is None
     assert old not in bpy.data.images                                     # the earlier result's went with it
-    assert not [row for row in _panel_rows() if row[0] == "icon"]
+    assert _panel_rows() == [("label", "None (Refine was off)")]
     bpy.context.scene.ca2t.refine = True
     assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
     overlay = body.ca2t.mask_preview

@@ -45,7 +45,7 @@ def test_the_object_mask_is_outlined_along_its_edge_inside_it():
 
 def test_the_caption_names_the_sources():
     assert caption({"object": "model", "part": "estimator"}) == "moving part: estimator, outline: model"
-    assert caption({"object": "photo", "part": None}) == "no part mask, outline: photo estimate"
+    assert caption({"object": "photo", "part": None}) == "no part mask sure enough, outline: photo estimate"
     assert caption(None) == "no masks (refinement off)"
 
 

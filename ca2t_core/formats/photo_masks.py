@@ -10,7 +10,7 @@ Where each mask came from (``object_source``, ``part_source``, :data:`SOURCES`):
 ``model.part_mask``), ``"given"`` (passed to ``Predictor.predict``), and for the object
 ``"photo"`` (``refinement.render_compare.foreground_estimate``, where no object mask is sure of
 itself). A part mask that is nowhere sure is not scored (``render_compare.Targets``): ``part``
-is then None. ``Predictor`` makes them (``model.predictor``); the add-on's Hypotheses panel and
+is then None. ``Predictor`` makes them (``model.predictor``); the add-on's Photo Masks panel and
 ``ca2t transfer --preview`` draw them.
 
 The masks are kept at the network's resolution on its square input (a few KB whatever the
@@ -94,7 +94,7 @@ def caption(sources) -> str:
         sources = sources.to_dict()
     obj = {"photo": "photo estimate"}.get(sources.get("object"), sources.get("object"))
     part = sources.get("part")
-    return (f"moving part: {part}, outline: {obj}" if part else f"no part mask, outline: {obj}")
+    return f"moving part: {part}, outline: {obj}" if part else f"no part mask sure enough, outline: {obj}"
 
 
 def _outline(on: np.ndarray, width: int) -> np.ndarray:
