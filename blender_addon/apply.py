@@ -654,8 +654,8 @@ def apply_prediction(context, body: bpy.types.Object, source: SourceMesh, predic
         original, hidden = swap_body_mesh(body, body_mesh, live)
         part, arrow = make_part_objects(body, part_mesh, source.world, live)
         store_result(body, part, arrow, original, hidden, split, prediction, image_path)
-        from . import preview  # the masks refinement scored against, drawn on the photo (None: Refine off)
-        result.mask_preview = preview.mask_overlay_image(body.name + " masks", prediction, image_path)
+        from . import mask_overlay  # the masks refinement scored against, drawn on the photo (None: Refine off)
+        result.mask_preview = mask_overlay.mask_overlay_image(body.name + " masks", prediction, image_path)
         rekey(body, context.scene)
         records.add_record(body)  # one record per joint; a fresh transfer starts from none (revert)
     except BaseException:

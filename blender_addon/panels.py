@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import apply, joint_fix, preferences
+from . import apply, joint_fix, mask_overlay, preferences
 
 
 class _Panel:
@@ -144,7 +144,7 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
 
 class VIEW3D_PT_ca2t_masks(_ResultPanel, bpy.types.Panel):
     """Why the hypotheses rank as they do: the photo with the masks they were scored against (the
-    moving part tinted, the object outlined; ``preview.mask_overlay_image``) and where each came
+    moving part tinted, the object outlined; ``mask_overlay.mask_overlay_image``) and where each came
     from."""
 
     bl_label = "Photo Masks"
@@ -156,7 +156,7 @@ class VIEW3D_PT_ca2t_masks(_ResultPanel, bpy.types.Panel):
             col.label(text="None (Refine was off)")
             return
         col.template_icon(icon_value=overlay.preview.icon_id, scale=8.0)
-        col.label(text=overlay.get("ca2t_mask_caption", ""))
+        col.label(text=overlay.get(mask_overlay.CAPTION, ""))
 
 
 class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):

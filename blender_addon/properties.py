@@ -214,7 +214,7 @@ class CA2T_Result(bpy.types.PropertyGroup):
     prediction_json: StringProperty(description="The prediction as the predictor returned it")
     mask_preview: PointerProperty(type=bpy.types.Image, name="Mask Overlay",
                                   description="The photo with the masks refinement scored against (packed "
-                                              "into the .blend; preview.mask_overlay_image)")
+                                              "into the .blend; mask_overlay.mask_overlay_image)")
     # Several joints: one record each; the fields above hold joint ``loaded_joint`` (joints.py).
     joints: CollectionProperty(type=CA2T_Joint)
     active_joint: IntProperty(name="Joint", min=0, update=_switch_joint,

@@ -446,13 +446,13 @@ def write_preview(body, photo, path) -> Path:
     network read it), the result on ``body`` rendered from its predicted camera (the scene
     ``transfer`` left in the current bpy session), and the photo with the masks refinement scored
     the hypotheses against (the moving part tinted, the object outlined; the first joint's
-    overlay the add-on stored, ``blender_addon.preview.mask_overlay_image``; the photo as it is,
+    overlay the add-on stored, ``blender_addon.mask_overlay``; the photo as it is,
     captioned so, where there are none: refinement off). (H + 38, 3 W + 32) for an (H, W) photo."""
     import bpy
     import numpy as np
     from PIL import Image
 
-    from blender_addon import joints, preview
+    from blender_addon import joints, mask_overlay, preview
     from ca2t_core.formats.image_io import read_image
     from ca2t_core.formats.photo_masks import caption
     rgb = read_image(photo)
@@ -460,7 +460,7 @@ def write_preview(body, photo, path) -> Path:
     records = joints.joint_records(body)
     stored = records[0].mask_preview if records else body.ca2t.mask_preview
     if stored is not None:
-        overlay, words = preview.overlay_pixels(stored), stored.get(preview.MASK_CAPTION, "")
+        overlay, words = mask_overlay.pixels(stored), stored.get(mask_overlay.CAPTION, "")
         if overlay.shape[:2] != rgb.shape[:2]:  # stored at most OVERLAY_SIDE a side
             overlay = np.asarray(Image.fromarray(overlay).resize((rgb.shape[1], rgb.shape[0]), Image.BILINEAR))
     else:

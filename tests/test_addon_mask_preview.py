@@ -74,7 +74,7 @@ def _panel_rows():
 
 
 def test_the_panel_shows_the_overlay_packed_into_the_blend_with_the_part_where_the_mask_is(files, predictor, tmp_path):
-    from blender_addon import preview
+    from blender_addon import mask_overlay
     from ca2t_core.formats.photo_masks import OUTLINE
     before = sorted(p.name for p in files["photo"].parent.iterdir())
     body = _transfer(files, predictor)
@@ -83,7 +83,7 @@ def test_the_panel_shows_the_overlay_packed_into_the_blend_with_the_part_where_t
     assert image is not None and r.joints[0].mask_preview == image         # the joint's record holds it
     assert image.packed_file is not None and image.filepath == ""         # in the .blend, on no disk
     assert tuple(image.size) == (PHOTO[1], PHOTO[0])                       # the photo's frame, not the square
-    shown = preview.overlay_pixels(image)
+    shown = mask_overlay.pixels(image)
     part = S.block_in_photo(PART_BLOCK, PHOTO)
     tinted = S.tinted(shown, files["rgb"])
     assert not (tinted & ~part).any()                                      # no tint off the mask
@@ -102,7 +102,7 @@ def test_the_panel_shows_the_overlay_packed_into_the_blend_with_the_part_where_t
     body = bpy.data.objects[name]
     image = body.ca2t.mask_preview
     assert image is not None and image.packed_file is not None
-    np.testing.assert_array_equal(preview.overlay_pixels(image), shown)    # reopened, the same picture
+    np.testing.assert_array_equal(mask_overlay.pixels(image), shown)    # reopened, the same picture
     bpy.context.view_layer.objects.active = body
     assert ("icon", image.preview.icon_id) in _panel_rows()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.blend"]  # no image file next to it
