@@ -125,3 +125,23 @@ def test_refine_off_shows_none_transfer_again_drops_the_old_one_toggling_a_part_
     assert body.ca2t.mask_preview == overlay and body.ca2t.joints[0].mask_preview == overlay
     assert bpy.ops.object.ca2t_revert() == {"FINISHED"}
     assert body.ca2t.mask_preview is None
+
+
+def test_each_joint_keeps_the_overlay_of_its_own_photo(files, predictor, tmp_path):
+    from PIL import Image
+
+    from blender_addon import mask_overlay
+    body = _transfer(files, predictor)
+    second = np.random.default_rng(5).integers(0, 256, (48, 80, 3), dtype=np.uint8)
+    Image.fromarray(second).save(tmp_path / "second.png")
+    assert bpy.ops.object.ca2t_add_joint("EXEC_DEFAULT", True, image=str(tmp_path / "second.png")) == {"FINISHED"}
+    r = body.ca2t
+    first, other = (j.mask_preview for j in r.joints)
+    assert first is not None and other is not None and first != other
+    assert tuple(other.size) == (80, 48)                                   # the second photo's frame
+    tinted = S.tinted(mask_overlay.pixels(other), second)                # drawn over the second photo
+    assert tinted.any() and not (tinted & ~S.block_in_photo(PART_BLOCK, (48, 80))).any()
+    assert bpy.ops.object.ca2t_select_joint(index=0) == {"FINISHED"}
+    assert r.mask_preview == first                                         # the panel shows the edited joint's
+    assert bpy.ops.object.ca2t_select_joint(index=1) == {"FINISHED"}
+    assert r.mask_preview == other
