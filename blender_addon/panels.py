@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import apply, joint_fix, preferences
+from . import apply, joint_fix, mask_overlay, preferences
 
 
 class _Panel:
@@ -146,6 +146,23 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
         self.layout.operator("object.ca2t_next_hypothesis", icon="FORWARD").index = -1
 
 
+class VIEW3D_PT_ca2t_masks(_ResultPanel, bpy.types.Panel):
+    """Why the hypotheses rank as they do: the photo with the masks they were scored against (the
+    moving part tinted, the object outlined; ``mask_overlay.mask_overlay_image``) and where each came
+    from."""
+
+    bl_label = "Photo Masks"
+
+    def draw(self, context):
+        overlay = apply.result_body(context.active_object).ca2t.mask_preview
+        col = self.layout.column(align=True)
+        if overlay is None or overlay.preview is None:
+            col.label(text="None (Refine was off)")
+            return
+        col.template_icon(icon_value=overlay.preview.icon_id, scale=8.0)
+        col.label(text=overlay.get(mask_overlay.CAPTION, ""))
+
+
 class VIEW3D_PT_ca2t_parts(_ResultPanel, bpy.types.Panel):
     bl_label = "Candidate Parts"
 
@@ -214,5 +231,5 @@ def part_probability_text(probability: float) -> str:
 
 
 classes = (VIEW3D_PT_ca2t_transfer, VIEW3D_PT_ca2t_advanced, VIEW3D_PT_ca2t_result, VIEW3D_PT_ca2t_hypotheses,
-           VIEW3D_PT_ca2t_parts,
+           VIEW3D_PT_ca2t_masks, VIEW3D_PT_ca2t_parts,
            VIEW3D_PT_ca2t_camera, VIEW3D_PT_ca2t_export, VIEW3D_PT_ca2t_joints)

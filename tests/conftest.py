@@ -37,6 +37,7 @@ SLOW_FILES = {
     "test_addon_labels_and_reports.py", "test_addon_linked.py", "test_addon_render_modifiers.py",
     "test_addon_selected_parts.py", "test_addon_transfer_again.py", "test_user_blender.py",
     "test_addon_object_box.py",
+    "test_addon_mask_preview.py",
 }
 
 
