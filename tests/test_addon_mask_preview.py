@@ -33,9 +33,9 @@ def predictor(files):
 
 
 def _transfer(files, predictor, refine=True):
-    from blender_addon import operators
+    from blender_addon import background
     S.fresh_blender(files["checkpoint"])
-    operators.set_predictor(bpy.context, predictor)
+    background.set_predictor(bpy.context, predictor)
     bpy.context.scene.ca2t.image_path = str(files["photo"])
     bpy.context.scene.ca2t.refine = refine
     obj = S.mesh_object(bpy, S.cabinet().mesh())
