@@ -32,10 +32,14 @@ import numpy as np
 
 from ..errors import WeightsError
 
-__all__ = ["CriticConfig", "JointCritic", "Critic", "DEFAULT_CRITIC_WEIGHTS", "CRITIC_FORMAT", "critic_photo",
+__all__ = ["CriticConfig", "JointCritic", "Critic", "DEFAULT_CRITIC_WEIGHTS", "PHOTO_CRITIC_WEIGHTS", "CRITIC_FORMAT",
+           "critic_photo",
            "widened_state"]
 
 DEFAULT_CRITIC_WEIGHTS = Path(__file__).resolve().parent.parent / "weights" / "joint_critic.pt"
+# The critic that reads the photo alone, for a predictor whose mask estimator is off (the shipped
+# ``joint_critic.pt`` reads the estimator's maps too).
+PHOTO_CRITIC_WEIGHTS = DEFAULT_CRITIC_WEIGHTS.with_name("joint_critic_photo.pt")
 CRITIC_FORMAT = "ca2t-joint-critic/1"
 
 

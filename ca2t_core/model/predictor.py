@@ -152,15 +152,20 @@ class Predictor:
     def critic(self):
         """The joint critic that ranks render-and-compare's hypotheses (``model.critic``), loaded
         on first use: ``critic`` None (the shipped weights where they are installed, else none),
-        False (none: the mask score ranks), or a path."""
+        False (none: the mask score ranks), or a path. A critic that reads the mask estimator's
+        maps gets this predictor's :attr:`mask_estimator`; with the estimator off, the default is
+        the shipped critic that reads the photo alone (``joint_critic_photo.pt``)."""
         if self._critic is None and self._critic_spec is not False:
-            from .critic import DEFAULT_CRITIC_WEIGHTS, Critic
+            from .critic import DEFAULT_CRITIC_WEIGHTS, PHOTO_CRITIC_WEIGHTS, Critic
             if self._critic_spec is None and not DEFAULT_CRITIC_WEIGHTS.is_file():
                 self._critic_spec = False
                 return None
             self._critic = Critic.load(self._critic_spec)
             if self._critic.config.mask_channels:     # it reads the estimator's maps beside the photo
-                self._critic.estimator = self.mask_estimator
+                if self.mask_estimator is None and self._critic_spec is None and PHOTO_CRITIC_WEIGHTS.is_file():
+                    self._critic = Critic.load(PHOTO_CRITIC_WEIGHTS)   # the estimator is off
+                else:
+                    self._critic.estimator = self.mask_estimator
         return self._critic
 
     @property
