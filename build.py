@@ -91,7 +91,7 @@ def setup(force: bool = False) -> None:
 
 
 def lint() -> int:
-    """ruff (pyflakes, isort, pyupgrade, line length; configured in pyproject.toml) over the project."""
+    """ruff over the project, with the rules pyproject.toml selects (pyflakes, isort, bugbear, ...)."""
     setup()
     return subprocess.run([str(VENV / "bin" / "ruff"), "check", str(ROOT)], cwd=ROOT).returncode
 

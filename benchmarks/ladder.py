@@ -97,7 +97,7 @@ def main() -> int:
     if unknown:
         raise SystemExit(f"unknown rungs {unknown}; choose from {list(RUNGS)}")
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        results = dict(zip(names, pool.map(lambda n: run_rung(n, args), names)))
+        results = dict(zip(names, pool.map(lambda n: run_rung(n, args), names), strict=True))
     text = table(results)
     print(text)
     (Path(args.out) / "ladder.md").write_text(text + "\n")

@@ -43,7 +43,7 @@ def sampled_label_mask(prepared, plan, alpha, points_per_pixel: float, rng):
     res = int(plan.resolution)
     moving, matrix = set(plan.moving_links), plan.motion_matrix()
     tris, labels = [], []
-    for link, v in zip(prepared.obj.links, prepared.vertices):
+    for link, v in zip(prepared.obj.links, prepared.vertices, strict=True):
         f = np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3)
         if not len(f):
             continue

@@ -29,7 +29,8 @@ def random_batch(cfg, rng):
     groups = max(2, cfg.batch_size // k)
     b = groups * k
     n_parts = 4
-    t = lambda a: torch.from_numpy(np.asarray(a))
+    def t(a):
+        return torch.from_numpy(np.asarray(a))
     return {
         "images": torch.rand(b, 3, cfg.resolution, cfg.resolution),
         "shape_points": t(rng.uniform(-0.5, 0.5, (groups, cfg.shape_points, 3)).astype(np.float32)),

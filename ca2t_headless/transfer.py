@@ -288,7 +288,7 @@ def check_boxes(images, boxes) -> list:
                          "in the same order")
     from ca2t_core.formats.image_io import check_box, read_image
     out = []
-    for k, (image, box) in enumerate(zip(images, boxes)):
+    for k, (image, box) in enumerate(zip(images, boxes, strict=True)):
         if box is None:
             out.append(None)
             continue
@@ -301,7 +301,7 @@ def boxed_photos(images, boxes, folder) -> list:
     """The absolute paths of the photos the add-on reads: each image itself, or for a boxed one a
     lossless PNG of it grey outside its box, in the temporary ``folder``."""
     seen = []
-    for k, (image, box) in enumerate(zip(images, boxes)):
+    for k, (image, box) in enumerate(zip(images, boxes, strict=True)):
         if box is None:
             seen.append(str(Path(image).resolve()))
             continue
@@ -417,11 +417,12 @@ def transfer(mesh, image, out, json_path=None, urdf=None, checkpoint=None, devic
         if boxes[0] is not None:
             prediction["box"] = list(boxes[0])
         if len(records) > 1:
-            given = dict(zip(seen, (str(Path(im).resolve()) for im in images)))
+            given = dict(zip(seen, (str(Path(im).resolve()) for im in images), strict=True))
             prediction["joints"] = [{"name": j.name, "part": j.part.name,
                                      "image": given.get(j.image_path, j.image_path),
                                      **({"box": list(b)} if b is not None else {}),
-                                     **prediction_json.unpack(j.prediction_json)} for j, b in zip(records, boxes)]
+                                     **prediction_json.unpack(j.prediction_json)}
+                                    for j, b in zip(records, boxes, strict=True)]
         if json_tmp:
             json_tmp.write_text(prediction_json.dumps(prediction))
         if urdf_tmp:

@@ -33,7 +33,7 @@ def apply_materials(object_scene, materials: dict) -> None:
     """``materials``: the look's ``{"mode", "values"}``; ``original`` restores the .mtl values."""
     links = object_scene.prepared.obj.links
     object_scene.set_textures(materials["mode"] == "original")
-    for l, (link, mats) in enumerate(zip(links, object_scene.materials)):
+    for i, (link, mats) in enumerate(zip(links, object_scene.materials, strict=True)):
         for k, mat in enumerate(mats):
             if materials["mode"] == "original":
                 src = link.mesh.materials[k] if k < len(link.mesh.materials) else None
@@ -41,7 +41,7 @@ def apply_materials(object_scene, materials: dict) -> None:
                 rough = float(src.roughness) if src is not None else 0.5
                 metal = 0.0
             else:
-                r, g, b, rough, metal = materials["values"][l][k]
+                r, g, b, rough, metal = materials["values"][i][k]
                 rgb = (r, g, b)
             mat.diffuse_color = (rgb[0], rgb[1], rgb[2], 1.0)
             mat.roughness = rough

@@ -64,7 +64,7 @@ class ObjectScene:
         self.prepared = prepared
         self.objects, self.materials, self.images = [], [], []
         self.textures = {}
-        for i, (link, verts) in enumerate(zip(prepared.obj.links, prepared.vertices)):
+        for i, (link, verts) in enumerate(zip(prepared.obj.links, prepared.vertices, strict=True)):
             mesh = bpy.data.meshes.new(f"ca2t_{i}")
             faces = np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3)
             mesh.from_pydata(np.asarray(verts, dtype=np.float64).tolist(), [], faces.tolist())
@@ -116,15 +116,15 @@ class ObjectScene:
                 continue
             tex, bsdf = self.textures[mat.name]
             links = mat.node_tree.links
-            for l in list(bsdf.inputs["Base Color"].links):
-                links.remove(l)
+            for link in list(bsdf.inputs["Base Color"].links):
+                links.remove(link)
             if on:
                 links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
 
     def set_motion(self, moving_links, matrix: np.ndarray) -> None:
         """Moving links get the (4, 4) normalized-frame motion ``matrix``, the others rest."""
         moved = _matrix(matrix)
-        for link, ob in zip(self.prepared.obj.links, self.objects):
+        for link, ob in zip(self.prepared.obj.links, self.objects, strict=True):
             ob.matrix_world = moved if link.name in moving_links else IDENTITY
 
     def lowest(self, plan) -> list:
@@ -132,7 +132,7 @@ class ObjectScene:
         m = np.asarray(plan.motion_matrix())
         moving = set(plan.moving_links)
         out = []
-        for link, v in zip(self.prepared.obj.links, self.prepared.vertices):
+        for link, v in zip(self.prepared.obj.links, self.prepared.vertices, strict=True):
             if len(v):
                 z = (v @ m[:3, :3].T + m[:3, 3])[:, 2] if link.name in moving else v[:, 2]
                 out.append(float(z.min()))
@@ -140,7 +140,7 @@ class ObjectScene:
 
     def remove(self) -> None:
         """Delete every datablock this object made (keeps a long-running process's memory flat)."""
-        for ob, mats in zip(self.objects, self.materials):
+        for ob, mats in zip(self.objects, self.materials, strict=True):
             mesh = ob.data
             bpy.data.objects.remove(ob, do_unlink=True)
             bpy.data.meshes.remove(mesh, do_unlink=True)

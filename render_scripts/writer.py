@@ -89,7 +89,7 @@ def commit_sample(samples_dir, sid: str, rgb: np.ndarray, json_text: str, mask: 
         os.replace(_tmp(path), path)
 
 
-def sample_done(samples_dir, sid: str, masks: bool = False, names: set = None) -> bool:
+def sample_done(samples_dir, sid: str, masks: bool = False, names: set | None = None) -> bool:
     """Whether sample ``sid`` is finished (PNG and JSON, and the mask when ``masks``).
 
     ``names``: a listing of ``samples_dir`` taken once, to avoid a stat per sample.

@@ -47,7 +47,7 @@ def write_object(root: Path, name: str, rng) -> dict:
     for key, n in counts.items():
         per = rng.multinomial(n, share)
         pts, labels = [], []
-        for li, ((lo, hi), k) in enumerate(zip(boxes, per)):
+        for li, ((lo, hi), k) in enumerate(zip(boxes, per, strict=True)):
             pts.append(box_surface(rng, lo, hi, k)[0])
             labels.append(np.full(k, li))
         arrays[f"{key}_points"] = np.concatenate(pts).astype(np.float32)
@@ -156,9 +156,9 @@ def make_articulated_dataset(root, n_objects: int = 60, views: int = 10, resolut
         boxes, joints = _cabinet(rng)
         areas = np.array([box_surface(rng, lo, hi, 1)[1] for lo, hi in boxes])
 
-        def sample(n):
+        def sample(n, boxes=boxes, areas=areas):
             per = rng.multinomial(n, areas / areas.sum())
-            pts = [box_surface(rng, lo, hi, k)[0] for (lo, hi), k in zip(boxes, per)]
+            pts = [box_surface(rng, lo, hi, k)[0] for (lo, hi), k in zip(boxes, per, strict=True)]
             return np.concatenate(pts), np.concatenate([np.full(k, i) for i, k in enumerate(per)])
 
         raw_shape, shape_lab = sample(2500)

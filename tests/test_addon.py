@@ -348,7 +348,7 @@ def test_several_selected_objects_are_the_candidate_parts(scene, files, predicto
     parts = [_world_mesh(o) for o in objs]
     world = np.concatenate([p[0] for p in parts])
     offsets = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
-    t = np.concatenate([p[1] + k for p, k in zip(parts, offsets)])
+    t = np.concatenate([p[1] + k for p, k in zip(parts, offsets, strict=True)])
     candidates = np.concatenate([np.full(len(p[1]), i) for i, p in enumerate(parts)])
     _select(*objs)
     _transfer()
@@ -393,7 +393,7 @@ def test_match_camera_sees_the_mesh_as_the_predicted_pose_does(scene, files, pre
     assert cam.data.background_images[0].frame_method == "FIT"
     # The (square) photo fills the frame's height, centred: the predicted view projects into it.
     uv, _ = pred.pose.project(pred.normalization.apply(v), h, h)
-    for p, expected in zip(v[:20], uv[:20]):
+    for p, expected in zip(v[:20], uv[:20], strict=True):
         ndc = world_to_camera_view(scene, cam, Vector(p))
         np.testing.assert_allclose([ndc.x * w - (w - h) / 2, (1 - ndc.y) * h], expected, atol=1e-3)
 

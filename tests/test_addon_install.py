@@ -1,8 +1,7 @@
-import os
-
 """"Install PyTorch" in the background: the runner goes running -> done with progress from what
 pip prints, Cancel terminates the child and says so, a failure reports pip's last line, and Allow
 Online Access off still refuses. A stand-in script plays pip (no network)."""
+import os
 import sys
 import time
 from types import SimpleNamespace

@@ -139,9 +139,9 @@ def test_the_array_split_keeps_each_kept_polygon_corner_for_corner(quads):
         mesh = bpy.context.active_object.data
     keep = np.random.default_rng(4).random(len(mesh.polygons)) < 0.4
     part = apply._mesh_subset_arrays(mesh, keep, "part")
-    kept = [p for p, k in zip(mesh.polygons, keep) if k]
+    kept = [p for p, k in zip(mesh.polygons, keep, strict=True) if k]
     assert len(part.polygons) == len(kept)
-    for p, q in zip(kept, part.polygons):
+    for p, q in zip(kept, part.polygons, strict=True):
         assert [tuple(mesh.vertices[i].co) for i in p.vertices] == [tuple(part.vertices[i].co) for i in q.vertices]
     used = {i for q in part.polygons for i in q.vertices}
     assert used == set(range(len(part.vertices)))

@@ -76,7 +76,7 @@ def test_bad_rows_are_reported_and_a_killed_batch_resumes(batch, tmp_path):
     assert "missing.obj does not exist" in messages[11]
     assert "empty.obj" in messages[16]
     assert "needs a mesh and at least one image" in messages[19]
-    for k, e in last.items():
+    for e in last.values():
         if e["status"] == "ok":
             folder = out / os.path.basename(e["folder"])
             assert (folder / "result.glb").is_file() and (folder / "prediction.json").is_file()

@@ -152,7 +152,7 @@ def test_sample_camera_pose_stays_in_config_ranges_and_is_seeded():
     cfg = Config()
     poses = [sample_camera_pose(np.random.default_rng(s), cfg) for s in range(200)]
     a = np.array([[p.azimuth, p.elevation, p.inplane, p.fov] for p in poses])
-    for col, rng in zip(a.T, (cfg.azimuth_range, cfg.elevation_range, cfg.inplane_range, cfg.fov_range)):
+    for col, rng in zip(a.T, (cfg.azimuth_range, cfg.elevation_range, cfg.inplane_range, cfg.fov_range), strict=True):
         assert col.min() >= rng[0] and col.max() <= rng[1]
         assert col.max() - col.min() > 0.8 * (rng[1] - rng[0])   # spread over the range
     assert sample_camera_pose(np.random.default_rng(7), cfg) == sample_camera_pose(np.random.default_rng(7), cfg)
@@ -204,6 +204,6 @@ def test_blender_camera_with_this_matrix_sees_the_same_pixels():
     assert math.degrees(cam_data.angle_y) == pytest.approx(38.0)
     pts = np.random.default_rng(4).uniform(-0.5, 0.5, (10, 3))
     uv, depth = pose.project(pts, 160, 120)
-    for p, (u, v), d in zip(pts, uv, depth):
+    for p, (u, v), d in zip(pts, uv, depth, strict=True):
         x, y, z = world_to_camera_view(scene, cam, Vector(p.tolist()))
         assert (x * 160, (1 - y) * 120, z) == pytest.approx((u, v, d), abs=1e-4)

@@ -24,7 +24,7 @@ def test_the_fit_recovers_a_camera_the_guess_missed():
     cams = fit_cameras(pts, Targets(silhouette.astype(np.float32)), guess)
     assert rotation_error_deg(guess, truth) > 15
     assert rotation_error_deg(cams[0][0], truth) < 6
-    assert all(rotation_error_deg(a, b) >= 15 for (a, _), (b, _) in zip(cams, cams[1:]))
+    assert all(rotation_error_deg(a, b) >= 15 for (a, _), (b, _) in zip(cams, cams[1:], strict=False))
 
 
 def test_the_starts_cover_flips_and_begin_with_the_guess():

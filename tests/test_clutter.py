@@ -93,7 +93,7 @@ def test_room_changes_nothing_else_and_follows_the_seed_and_share(objects):
     plain = [rp.plan_sample(prepared, k, 4, Config(), 64) for k in range(40)]
     roomy = [rp.plan_sample(prepared, k, 4, CLUTTER, 64) for k in range(40)]
     some = [rp.plan_sample(prepared, k, 4, dataclasses.replace(Config(), clutter_share=0.3), 64) for k in range(40)]
-    for a, b, c in zip(plain, roomy, some):
+    for a, b, c in zip(plain, roomy, some, strict=True):
         assert a.clutter is None and b.clutter is not None
         # the room changes nothing else about the sample: same camera, motion, look
         ga, gb = a.ground_truth({}), b.ground_truth({})

@@ -49,7 +49,7 @@ def test_targets_follow_the_sample_json(data_dir, tmp_path):
         meta = json.loads((data_dir / "samples" / f"{sid}.json").read_text())
         obj = d.objects[d.object_index[i]]
         moving = d.seg_target(i, obj.seg_labels)
-        expected = np.array([obj.link_names[l] in meta["moving_links"] for l in obj.seg_labels])
+        expected = np.array([obj.link_names[label] in meta["moving_links"] for label in obj.seg_labels])
         assert np.array_equal(moving.astype(bool), expected)
         assert 0 < moving.mean() < 1
     prism = d.motion_type == 1
@@ -88,7 +88,7 @@ def test_view_groups_hold_one_object_and_are_reproducible(data_dir, tmp_path):
     again.set_epoch(1)
     assert np.array_equal(again[2]["query_points"], g[2]["query_points"])
     again.set_epoch(2)
-    assert not all(np.array_equal(a, b) for a, b in zip(again.groups, g.groups)) or \
+    assert not all(np.array_equal(a, b) for a, b in zip(again.groups, g.groups, strict=True)) or \
         not np.array_equal(again[0]["query_points"], g[0]["query_points"])
 
 

@@ -18,7 +18,7 @@ def test_the_demo_door_opens_about_its_true_hinge():
     # the example's cabinet, rebuilt as make_example.py built it (canonical frame, +Z up)
     obj = generate_object(meta["category"], np.random.default_rng(meta["seed"]), "cabinet")
     mesh = obj.mesh()
-    link_of_face = np.concatenate([np.full(len(l.mesh.faces), l.name, dtype=object) for l in obj.links])
+    link_of_face = np.concatenate([np.full(len(link.mesh.faces), link.name, dtype=object) for link in obj.links])
     pred = Predictor().predict(str(EXAMPLES / meta["photo"]), mesh.vertices, mesh.faces)
     truth = MotionParams.from_dict(meta["motion"]).canonical()
     assert pred.motion.type == truth.type == "revolute"

@@ -106,7 +106,7 @@ def test_per_sample_lines_report_the_failure_of_samples_built_to_fail(trained, t
     assert sorted(p.name for p in lines_file.parent.iterdir()) == ["samples.jsonl", "t.json"], "no temporary left"
     lines = [json.loads(line) for line in lines_file.read_text().splitlines()]
     assert len(lines) == len(truths)
-    for line, (sid, moving, gt), (reason, rank) in zip(lines, truths, expected):
+    for line, (sid, _moving, gt), (reason, rank) in zip(lines, truths, expected, strict=True):
         assert tuple(line) == ev.PER_SAMPLE_KEYS
         assert {"id", "object", "link", "gt_type", "pred_type", "axis_deg", "origin_line", "rot_err", "part_right",
                 "first_success", "failure", "part_mask_iou"} <= set(line)        # the conventions' form
@@ -173,7 +173,7 @@ def test_the_box_and_object_oracles_grey_the_photo_outside_the_object(trained, t
         seen.clear()
         table, _ = ev.evaluate(data, predictor, progress=False, oracles=(oracle,))
         assert table["ca2t"]["n"] == 3 and len(seen) == 3
-        for sid, image, keep in zip(ids, seen, keeps):
+        for sid, image, keep in zip(ids, seen, keeps, strict=True):
             photo = load_image(data_root / "samples" / f"{sid}.png", predictor.config.resolution)
             assert (image[~keep] == ev.GREY).all(), (oracle, sid)
             assert np.array_equal(image[keep], photo[keep]), (oracle, sid)

@@ -49,10 +49,10 @@ def render_photos(obj, folder, size: int = 80) -> list:
     import scene as scene_mod
     scene_mod.reset_blender()
     scene = bpy.context.scene
-    norm = Normalization.from_points(np.concatenate([l.mesh.vertices for l in obj.links]))
-    prepared = SimpleNamespace(obj=obj, vertices=[norm.apply(l.mesh.vertices) for l in obj.links])
+    norm = Normalization.from_points(np.concatenate([link.mesh.vertices for link in obj.links]))
+    prepared = SimpleNamespace(obj=obj, vertices=[norm.apply(link.mesh.vertices) for link in obj.links])
     objects = scene_mod.ObjectScene(scene, prepared)
-    for link, mats in zip(obj.links, objects.materials):
+    for link, mats in zip(obj.links, objects.materials, strict=True):
         for mat in mats:
             mat.diffuse_color = (*link.mesh.materials[0].diffuse, 1.0)
     scene_mod.Camera(scene).set_pose(CameraPose(25.0, 20.0, 0.0, 40.0, 2.2))

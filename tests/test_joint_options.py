@@ -73,7 +73,7 @@ def test_the_same_mesh_gets_different_joints():
     for seed in range(40):
         copy = generate_object("StorageFurniture", np.random.default_rng(3), "same")
         randomize_joints(copy, np.random.default_rng(seed))
-        assert all(np.array_equal(a.mesh.vertices, b.mesh.vertices) for a, b in zip(obj.links, copy.links))
+        assert all(np.array_equal(a.mesh.vertices, b.mesh.vertices) for a, b in zip(obj.links, copy.links, strict=True))
         drawn.add(tuple((j.type, *np.round(j.axis, 3), *np.round(j.origin, 3)) for j in copy.joints))
     assert len(drawn) >= 5  # the original, two slides... four hinges: at least five seen
 
@@ -85,7 +85,7 @@ def test_assemblies_are_valid_objects_and_a_third_of_a_stream():
     types = set()
     for obj in assemblies:
         assert obj.joints
-        names = {l.name for l in obj.links}
+        names = {link.name for link in obj.links}
         for j in obj.joints:
             assert j.type in ("revolute", "prismatic") and j.lower <= 0.0 <= j.upper and j.lower < j.upper
             assert np.linalg.norm(j.axis) == pytest.approx(1.0) and j.child in names

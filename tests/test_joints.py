@@ -51,7 +51,7 @@ def test_add_joint_splits_another_part_with_its_own_action(result):
     assert len(result["parts"]) == 2
     assert result["body_faces"] + sum(result["faces"]) == result["n"]  # no face lost or shared
     assert len(set(result["actions"])) == 2
-    for rest, end, motion in zip(result["rest"], result["end"], result["motions"]):
+    for rest, end, motion in zip(result["rest"], result["end"], result["motions"], strict=True):
         np.testing.assert_allclose(end, apply_motion(rest, motion), atol=1e-4)
 
 
@@ -75,14 +75,14 @@ def test_the_panel_edits_any_joint_and_the_others_keep_their_keys(result):
 def test_gltf_holds_one_named_animation_per_joint(result):
     gltf, _ = S.read_glb(result["glb"])
     assert sorted(a["name"] for a in gltf["animations"]) == sorted(result["actions"])
-    for name, end in zip(result["names"], result["end"]):
+    for name, end in zip(result["names"], result["end"], strict=True):
         assert S.same_point_sets(S.glb_node_vertices_at_end(result["glb"], name), end, atol=1e-4)
 
 
 def test_urdf_has_every_joint_and_both_parsers_take_it(result):
     robot, ros = sim.parse_urdf(result["urdf"])
     assert sorted(robot.actuated_joint_names) == ["joint_1", "joint_2"]
-    for k, (rest, motion) in enumerate(zip(result["rest"], result["motions"]), start=1):
+    for k, (rest, motion) in enumerate(zip(result["rest"], result["motions"], strict=True), start=1):
         (j,) = [x for x in ros.joints if x.name == f"joint_{k}"]
         assert j.type == motion.type
         assert (j.limit.lower, j.limit.upper) == pytest.approx((0.0, motion.magnitude), abs=1e-7)
@@ -95,7 +95,7 @@ def test_mjcf_steps_every_joint_to_the_gltf_last_frame(result):
     model = mujoco.MjModel.from_xml_path(str(result["mjcf"]))
     data = mujoco.MjData(model)
     assert model.njnt == 2
-    for k, (rest, motion) in enumerate(zip(result["rest"], result["motions"]), start=1):
+    for k, (rest, motion) in enumerate(zip(result["rest"], result["motions"], strict=True), start=1):
         for share in (0.0, 0.5, 1.0):  # through the range, from rest to the predicted motion
             sim.set_joint(model, data, f"joint_{k}", share * motion.magnitude)
             mujoco.mj_forward(model, data)

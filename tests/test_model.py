@@ -21,7 +21,8 @@ torch.set_num_threads(1)
 def batch_for(cfg, groups=3, views=2, parts=3, seed=0):
     rng = np.random.default_rng(seed)
     b = groups * views
-    t = lambda a: torch.from_numpy(np.asarray(a))
+    def t(a):
+        return torch.from_numpy(np.asarray(a))
     return {
         "images": torch.rand(b, 3, cfg.resolution, cfg.resolution, generator=torch.Generator().manual_seed(seed)),
         "shape_points": t(rng.uniform(-0.5, 0.5, (groups, cfg.shape_points, 3)).astype(np.float32)),

@@ -152,7 +152,7 @@ def test_write_read_round_trip_and_identical_bytes(tmp_path):
     np.testing.assert_allclose(back.vertices, src.vertices, atol=1e-6)
     np.testing.assert_array_equal(back.faces, src.faces)
     np.testing.assert_allclose(back.uvs, src.uvs, atol=1e-6)
-    for a, b in zip(back.material_ids, src.material_ids):
+    for a, b in zip(back.material_ids, src.material_ids, strict=True):
         ma, mb = back.materials[a], src.materials[b]
         assert ma.name == mb.name
         assert ma.diffuse == pytest.approx(mb.diffuse, abs=1e-6)

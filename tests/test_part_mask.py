@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from ca2t_core.errors import WeightsError
 from ca2t_core.geometry.camera import CameraPose
 from ca2t_core.model import part_mask
 from ca2t_core.model.part_mask import PartMaskEstimator, draw_rest, estimator_inputs, from_window
@@ -117,5 +118,5 @@ def test_inputs_use_the_object_window_of_the_camera():
     assert photo.shape == (3, 64, 64) and drawing.shape == (3, 64, 64)
     # the window frames the object: its drawing touches neither border band of the window much
     assert drawing[0, :4].sum() == 0 and drawing[0, -4:].sum() == 0
-    with pytest.raises(Exception):
+    with pytest.raises(WeightsError):
         PartMaskEstimator.load(os.devnull)

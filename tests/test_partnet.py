@@ -50,9 +50,9 @@ def _folder_bytes(folder: Path) -> dict:
 
 
 def _assert_same_object(a: ArticulatedObject, b: ArticulatedObject, names=None):
-    names = names or {l.name: l.name for l in a.links}
+    names = names or {link.name: link.name for link in a.links}
     assert b.category == a.category
-    assert sorted(l.name for l in b.links) == sorted(names.values())
+    assert sorted(link.name for link in b.links) == sorted(names.values())
     for la in a.links:
         lb = b.link(names[la.name])
         assert lb.parent == (names[la.parent] if la.parent else None)
@@ -78,7 +78,7 @@ def _assert_same_object(a: ArticulatedObject, b: ArticulatedObject, names=None):
 def test_bottle_links_labels_and_category(bottle):
     assert bottle.category == "Bottle"
     assert bottle.meta["model_id"] == "6b8b2cb01c376064c8724d5673a063a6"
-    assert [l.name for l in bottle.links] == ["link_0", "link_1"]
+    assert [link.name for link in bottle.links] == ["link_0", "link_1"]
     body, lid = bottle.link("link_1"), bottle.link("link_0")
     assert (body.parent, lid.parent) == (None, "link_1")
     assert (body.label, lid.label) == ("bottle_body", "rotation_lid")
@@ -239,7 +239,7 @@ def test_nested_and_multi_joint_links_round_trip(tmp_path):
     knob = back.link(names["knob"]).mesh.vertices
     slide, turn = back.joints_of(names["drawer"])[0], back.joints_of(names["knob"])[0]
     moved = back.mesh({names["drawer"]: slide.motion(0.2), names["knob"]: turn.motion(0.5)})
-    start = sum(len(l.mesh.vertices) for l in back.links[:back.links.index(back.link(names["knob"]))])
+    start = sum(len(link.mesh.vertices) for link in back.links[:back.links.index(back.link(names["knob"]))])
     centre = moved.vertices[start:start + len(knob)].mean(0)
     np.testing.assert_allclose(centre, knob.mean(0) + 0.2 * slide.axis, atol=1e-9)
 
@@ -249,7 +249,7 @@ def test_rigidly_attached_link_is_merged_into_its_parent(tmp_path):
     cab.links.append(Link("handle", _box((0.3, -0.3, 0.5), (0.4, -0.25, 0.7)), "door", "handle"))
     write_object(cab, tmp_path / "cabinet")
     back = load_object(tmp_path / "cabinet")
-    assert [l.name for l in back.links] == ["link_0", "link_1"]
+    assert [link.name for link in back.links] == ["link_0", "link_1"]
     door = back.link("link_1")
     assert [v for v, _ in door.visuals] == ["door", "handle"]
     assert len(door.mesh.faces) == 24
@@ -297,7 +297,7 @@ def test_missing_meta_gives_unknown_category_with_a_warning(tmp_path):
         obj = load_object(tmp_path / "cab")
     assert obj.category == "unknown"
     # labels fall back to mobility_v2.json's names
-    assert [l.label for l in obj.links] == ["cabinet_frame", "door"]
+    assert [link.label for link in obj.links] == ["cabinet_frame", "door"]
 
 
 # ---- malformed folders --------------------------------------------------------------------------

@@ -44,7 +44,7 @@ def test_stored_text_unpacks_to_the_same_dict_as_the_file_holds():
     assert pj.unpack(text) == d
     split = np.array([False, True, False])
     assert pj.packed(prediction(), np.array([0, 0, 1, 2, 1, 0, 2]), split) == pj.pack(
-        {**d, "parts": [{**p, "split": bool(s)} for p, s in zip(d["parts"], split)]})
+        {**d, "parts": [{**p, "split": bool(s)} for p, s in zip(d["parts"], split, strict=True)]})
 
 
 def test_a_prediction_stored_before_the_format_field_is_still_read():

@@ -123,9 +123,9 @@ def test_at_least_fifteen_categories_in_the_spirit_of_partnet_mobility():
 def test_every_category_has_valid_joints_and_a_large_moving_part(category, samples):
     for obj in samples[category]:
         assert obj.category == category
-        roots = [l for l in obj.links if l.parent is None]
+        roots = [link for link in obj.links if link.parent is None]
         assert len(roots) == 1 and roots[0].name == "link_0"
-        names = {l.name for l in obj.links}
+        names = {link.name for link in obj.links}
         assert obj.joints, "every object has a moving part"
         for j in obj.joints:
             assert j.type in ("revolute", "prismatic")
@@ -143,10 +143,10 @@ def test_every_category_has_valid_joints_and_a_large_moving_part(category, sampl
             assert link.label
             for mat in m.materials:
                 assert all(0.0 <= c <= 1.0 for c in mat.diffuse) and 0.0 <= mat.roughness <= 1.0
-        areas = {l.name: l.mesh.area() for l in obj.links}
+        areas = {link.name: link.mesh.area() for link in obj.links}
         total = sum(areas.values())
         assert max(areas[n] for n in obj.movable_links()) >= Config().min_part_area * total
-        tris = sum(len(l.mesh.faces) for l in obj.links)
+        tris = sum(len(link.mesh.faces) for link in obj.links)
         assert 100 <= tris <= 15000
 
 
@@ -154,7 +154,7 @@ def test_every_category_has_valid_joints_and_a_large_moving_part(category, sampl
 def test_parts_are_separate_pieces_that_do_not_touch_the_body(category, samples):
     obj = samples[category][0]
     m = obj.mesh()
-    link_of_face = np.concatenate([np.full(len(l.mesh.faces), k) for k, l in enumerate(obj.links)])
+    link_of_face = np.concatenate([np.full(len(link.mesh.faces), k) for k, link in enumerate(obj.links)])
     w = weld_vertices(m.vertices, 1e-7)
     fw = w[m.faces]
     comp = connected_labels(w.max() + 1, np.r_[fw[:, 0], fw[:, 1]], np.r_[fw[:, 1], fw[:, 2]])[fw[:, 0]]
@@ -218,14 +218,14 @@ def test_hinged_fronts_stay_in_front_of_the_body_while_opening(samples):
 def _same(a, b) -> bool:
     if a.name != b.name or a.category != b.category or len(a.links) != len(b.links) or len(a.joints) != len(b.joints):
         return False
-    for la, lb in zip(a.links, b.links):
+    for la, lb in zip(a.links, b.links, strict=True):
         if (la.name, la.parent, la.label) != (lb.name, lb.parent, lb.label):
             return False
         if not (np.array_equal(la.mesh.vertices, lb.mesh.vertices) and np.array_equal(la.mesh.faces, lb.mesh.faces)
                 and np.array_equal(la.mesh.material_ids,
                                    lb.mesh.material_ids) and la.mesh.materials == lb.mesh.materials):
             return False
-    for ja, jb in zip(a.joints, b.joints):
+    for ja, jb in zip(a.joints, b.joints, strict=True):
         if (ja.type, ja.parent, ja.child, ja.lower, ja.upper) != (jb.type, jb.parent, jb.child, jb.lower, jb.upper):
             return False
         if not (np.array_equal(ja.axis, jb.axis) and np.array_equal(ja.origin, jb.origin)):
@@ -236,13 +236,13 @@ def _same(a, b) -> bool:
 def test_same_seed_gives_the_same_objects_whatever_the_count():
     first = list(generate(8, seed=5))
     again = list(generate(8, seed=5))
-    assert all(_same(a, b) for a, b in zip(first, again))
+    assert all(_same(a, b) for a, b in zip(first, again, strict=True))
     # object 6 alone, or as part of a longer run, is the same object
     assert _same(next(generate(1, seed=5, start=6)), first[6])
     longer = list(generate(12, seed=5))
-    assert all(_same(a, b) for a, b in zip(first, longer[:8]))
+    assert all(_same(a, b) for a, b in zip(first, longer[:8], strict=True))
     other = list(generate(8, seed=6))
-    assert not any(_same(a, b) for a, b in zip(first, other))
+    assert not any(_same(a, b) for a, b in zip(first, other, strict=True))
     assert [o.name for o in first[:2]] == ["p5_00000", "p5_00001"]
 
 
@@ -285,11 +285,13 @@ def test_generate_writes_folders_that_load_back_and_are_byte_identical(tmp_path,
     assert _tree_bytes(tmp_path / "a") == _tree_bytes(tmp_path / "b")
     folders = sorted(p.name for p in (tmp_path / "a").iterdir())
     assert folders == [f"p2_{i:05d}" for i in range(4)]
-    for name, obj in zip(folders, generate(4, seed=2)):
+    for name, obj in zip(folders, generate(4, seed=2), strict=True):
         back = load_object(tmp_path / "a" / name)
         assert back.category == obj.category
-        assert [(l.name, l.parent, l.label) for l in back.links] == [(l.name, l.parent, l.label) for l in obj.links]
-        for lb, lo in zip(back.links, obj.links):
+        def tree(o):
+            return [(link.name, link.parent, link.label) for link in o.links]
+        assert tree(back) == tree(obj)
+        for lb, lo in zip(back.links, obj.links, strict=True):
             assert len(lb.mesh.faces) == len(lo.mesh.faces)
             assert np.allclose(np.sort(lb.mesh.vertices, axis=0), np.sort(lo.mesh.vertices, axis=0), atol=1e-5)
             assert lb.mesh.area() == pytest.approx(lo.mesh.area(), rel=1e-4)
@@ -298,7 +300,8 @@ def test_generate_writes_folders_that_load_back_and_are_byte_identical(tmp_path,
             for mb in lb.mesh.materials:
                 assert mb.diffuse == pytest.approx(mats[mb.name].diffuse, abs=1e-3)
                 assert mb.roughness == pytest.approx(mats[mb.name].roughness, abs=0.02)
-        for jb, jo in zip(sorted(back.joints, key=lambda j: j.child), sorted(obj.joints, key=lambda j: j.child)):
+        by_child = [sorted(o.joints, key=lambda j: j.child) for o in (back, obj)]
+        for jb, jo in zip(*by_child, strict=True):
             assert (jb.type, jb.parent, jb.child) == (jo.type, jo.parent, jo.child)
             assert np.allclose(jb.axis, jo.axis, atol=1e-6)
             # the origin is any point on the axis for a revolute joint

@@ -47,7 +47,7 @@ def test_depth_is_the_perspective_depth_of_the_surface():
     rotation = FRONT.view_matrix()[:3, :3].T
     origin = FRONT.location()
     f = FRONT.focal_px(32)
-    for r, c in list(zip(rows, cols))[::17]:
+    for r, c in list(zip(rows, cols, strict=True))[::17]:
         d_cam = np.array([(c + 0.5 - 16) / f, -(r + 0.5 - 16) / f, -1.0])  # depth 1 along -Z
         d = rotation @ d_cam
         # origin + t d on y - 0.6 x = 0.2

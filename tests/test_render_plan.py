@@ -153,7 +153,7 @@ def test_object_points(prepared):
     lo, hi = prepared.vertices[1].min(0), prepared.vertices[1].max(0)
     assert len(door) > 50 and np.all((door >= lo - 1e-6) & (door <= hi + 1e-6))
     assert np.isclose(d["link_areas"].sum(),
-                      sum(l.mesh.area() for l in prepared.obj.links) * prepared.normalization.scale ** 2)
+                      sum(link.mesh.area() for link in prepared.obj.links) * prepared.normalization.scale ** 2)
 
 
 def test_object_without_joints_is_refused():

@@ -26,7 +26,7 @@ def reference_winners(uv, depth, size, radius):
     """(size, size) index of the winning point, -1 where none: every point, every pixel."""
     pad = radius + 1
     best = {}
-    for i, ((u, v), d) in enumerate(zip(uv, depth)):
+    for i, ((u, v), d) in enumerate(zip(uv, depth, strict=True)):
         if not (np.isfinite(u) and np.isfinite(v) and d > 0):
             continue
         x0 = int(np.clip(np.floor(u - 0.5 * radius), -pad, size + pad - 1 - radius))
@@ -95,7 +95,7 @@ def test_batched_scores_are_the_scores_of_one_view_each():
     scene = ArticulatedScene(pts, moving, hinge, targets)
     views = [View(0.0, 0.0, 0.0, 40.0, m, mag) for m in (1.0, 1.2) for mag in (0.0, 0.3, 0.6, 1.2)]
     got = score_views([(scene, v) for v in views])
-    for v, g in zip(views, got):
+    for v, g in zip(views, got, strict=True):
         pose = scene.pose(v)
         sil, part = render_masks(scene.articulated(v.magnitude), moving, pose, 64)
         assert g == mask_score(sil, part, targets.object, targets.part)
@@ -181,11 +181,13 @@ def test_searches_side_by_side_take_the_path_of_one_search_each():
     start = View(0.0, 0.0, 0.0, 40.0, 1.2, 0.3)
     for camera, evals in ((True, 60), (False, 12)):
         together = refine_views([(s, start, evals) for s in scenes], camera=camera)
-        for scene, (view, score) in zip(scenes, together):
+        for scene, (view, score) in zip(scenes, together, strict=True):
             t = scene.motion.type
             steps = np.concatenate([render_compare.CAMERA_STEPS, [render_compare.MAGNITUDE_STEP[t]]])
             free = ([0, 1, 2, 3, 4] if camera else []) + [5]
-            x, fx = sequential_pattern_search(lambda x: scene.score(View.of(render_compare._clip(x, t))),
-                                              render_compare._clip(start.vector(), t), steps, free, max_evals=evals)
+            def score_of(x, scene=scene, t=t):
+                return scene.score(View.of(render_compare._clip(x, t)))
+            x, fx = sequential_pattern_search(score_of, render_compare._clip(start.vector(), t), steps, free,
+                                              max_evals=evals)
             assert view == View.of(render_compare._clip(x, t)) and score == fx
             assert refine_view(scene, start, camera=camera, max_evals=evals) == (view, score)

@@ -31,7 +31,7 @@ def train(data_dir, out, *extra):
 
 
 def records(log):
-    return [json.loads(l) for l in Path(log).read_text().splitlines()]
+    return [json.loads(line) for line in Path(log).read_text().splitlines()]
 
 
 def test_train_writes_checkpoint_log_and_curve(data_dir, tmp_path):

@@ -106,7 +106,7 @@ def _distractor_colour(rng) -> list:
     return _hsv(h, s, v)
 
 
-def _distractor(rng, scale: float, shape: str = None, low: bool = False) -> dict:
+def _distractor(rng, scale: float, shape: str | None = None, low: bool = False) -> dict:
     """A distractor's shape, ``size`` [width, depth, height] (normalized units; the object's largest
     extent is about 1), yaw and colours (one per box of a stack, else one)."""
     shape = shape or DISTRACTOR_SHAPES[int(rng.integers(len(DISTRACTOR_SHAPES)))]

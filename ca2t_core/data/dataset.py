@@ -288,7 +288,7 @@ def label_mask_path(root, sid: str) -> Path:
     return Path(root) / "samples" / f"{sid}_mask.png"
 
 
-def read_label_mask(root, sid: str, resolution: int = None):
+def read_label_mask(root, sid: str, resolution: int | None = None):
     """uint8 (H, W) label mask of a sample (0 background, 1 static, 2 moving), nearest-neighbour
     resized to ``resolution`` when given; None when the sample has no mask file."""
     path = label_mask_path(root, sid)
@@ -365,7 +365,7 @@ class RenderedDataset:
         self.magnitude_target = self.magnitude_scaled()
         # Per sample, (L,) bool: which links of its object move (the segmentation target).
         self.moving_links = []
-        for m, oi in zip(self.meta, self.object_index):
+        for m, oi in zip(self.meta, self.object_index, strict=True):
             names = self.objects[oi].link_names
             moving = set(m.get("moving_links") or [m["link"]])
             self.moving_links.append(np.array([n in moving for n in names], dtype=bool))
@@ -454,7 +454,7 @@ class ViewGroups:
             "shape_labels": obj.shape_labels[sp],                              # (S,)
             "query_points": obj.seg_points[q],                                 # (k, M, 3)
             "query_labels": labels,                                            # (k, M)
-            "seg": np.stack([data.seg_target(i, l) for i, l in zip(idx, labels)]),
+            "seg": np.stack([data.seg_target(i, label) for i, label in zip(idx, labels, strict=True)]),
             "pose_bins": data.pose_bins[idx],
             "pose_offsets": data.pose_offsets[idx].astype(np.float32),
             "angles": data.angles[idx],

@@ -65,7 +65,7 @@ def outer_plane(obj, link: str, k: int, s: float) -> float:
         cr = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
         area = 0.5 * np.linalg.norm(cr, axis=1)
         facing = s * cr[:, k] > 0.95 * 2 * area
-        for c, a in zip(np.round(t[facing, 0, k], 4), area[facing]):
+        for c, a in zip(np.round(t[facing, 0, k], 4), area[facing], strict=True):
             planes[c] = planes.get(c, 0.0) + a
     if not planes:
         v = np.concatenate([obj.link(n).mesh.vertices for n in obj.subtree(link)])
@@ -131,7 +131,7 @@ def allowed_joints(obj, joint: Joint, rng: np.random.Generator = None) -> list:
         out.append(make("prismatic", n, centre, draw(0.35, 0.7) * max(min(ext[t1], ext[t2]), ext[k])))
     if panel and not small:
         # hinge on each edge of the outer face: axis = u x n, u pointing from the edge inwards
-        for t, other in ((t1, t2), (t2, t1)):
+        for other in (t2, t1):
             for at_lo in (True, False):
                 origin = centre.copy()
                 origin[k] = outer

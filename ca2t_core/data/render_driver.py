@@ -64,7 +64,7 @@ def blender_environment(executable: str) -> dict:
     return env
 
 
-def blender_command(blender: str = None, use_bpy_module: bool = False) -> list:
+def blender_command(blender: str | None = None, use_bpy_module: bool = False) -> list:
     """The command prefix that runs the render script; arguments for it follow."""
     if not use_bpy_module:
         exe = blender or shutil.which("blender")

@@ -183,7 +183,7 @@ class PreparedObject:
     mask_cache: tuple = field(default=None, repr=False, compare=False)  # mask_triangles()
 
     @classmethod
-    def from_object(cls, obj, name: str = None, min_part_area: float = 0.0) -> PreparedObject:
+    def from_object(cls, obj, name: str | None = None, min_part_area: float = 0.0) -> PreparedObject:
         name = name or obj.name
         if not obj.joints:
             raise NoMovablePartError(f"object {name!r} has no movable joint; nothing to render")
@@ -202,7 +202,7 @@ class PreparedObject:
         wound outward, ``raster.closed_and_outward``)."""
         if self.mask_cache is None:
             tris, links, cull = [], [], []
-            for i, (link, v) in enumerate(zip(self.obj.links, self.vertices)):
+            for i, (link, v) in enumerate(zip(self.obj.links, self.vertices, strict=True)):
                 f = np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3)
                 if len(f):
                     tris.append(v[f])
@@ -221,7 +221,7 @@ class PreparedObject:
     def articulated_vertices(self, moving_links, matrix: np.ndarray) -> np.ndarray:
         """(V, 3) all vertices, normalized frame, with ``moving_links`` moved by (4, 4) ``matrix``."""
         out = []
-        for link, v in zip(self.obj.links, self.vertices):
+        for link, v in zip(self.obj.links, self.vertices, strict=True):
             if len(v):
                 out.append(v @ matrix[:3, :3].T + matrix[:3, 3] if link.name in moving_links else v)
         return np.concatenate(out)
@@ -538,7 +538,7 @@ def joint_pairs(prepared: PreparedObject, seed: int) -> list:
     return list(prepared.pairs_by_seed[seed])
 
 
-def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolution: int = None,
+def plan_sample(prepared: PreparedObject, index: int, seed: int, config, resolution: int | None = None,
                 all_joints: bool = False) -> SamplePlan:
     """Sample ``index`` of an object: moving part, joint value, camera and look, from
     ``sample_seed(seed, object, index)`` alone. ``config``: magnitude, camera ranges, resolution,
@@ -595,7 +595,7 @@ def dumps_json(d: dict) -> str:
     return json.dumps(_rounded(d), sort_keys=True, indent=1) + "\n"
 
 
-def ground_truth_json(plan: SamplePlan, render: dict, extra: dict = None) -> str:
+def ground_truth_json(plan: SamplePlan, render: dict, extra: dict | None = None) -> str:
     """The sample JSON; ``extra``: what only the rendered image tells (``object_box``)."""
     return dumps_json({**plan.ground_truth(render), **(extra or {})})
 
@@ -616,7 +616,7 @@ def object_points(prepared: PreparedObject, seed: int) -> dict:
     seg, seg_lab = sample_object(obj, SEG_POINTS, rng)
     names = [link.name for link in obj.links]
     verts, faces, labels, off = [], [], [], 0
-    for i, (link, v) in enumerate(zip(obj.links, prepared.vertices)):
+    for i, (link, v) in enumerate(zip(obj.links, prepared.vertices, strict=True)):
         verts.append(v)
         faces.append(np.asarray(link.mesh.faces, dtype=np.int64).reshape(-1, 3) + off)
         labels.append(np.full(len(faces[-1]), i, np.int64))

@@ -111,7 +111,7 @@ def edge_joints(part_points, body_points, motion: MotionParams) -> list:
     cands = [c for c in joint_candidates(part_points, body_points, {motion.type: magnitude})
              if c.motion.type == motion.type and c.kind in BOX_KINDS]
     lines = []
-    for a, b in zip(cands[::2], cands[1::2]):  # joint_candidates lists each line + then -
+    for a, b in zip(cands[::2], cands[1::2], strict=True):  # joint_candidates lists each line + then -
         assert np.allclose(a.motion.axis, -b.motion.axis), "candidates come in direction pairs"
         passing = [c for c in (a, b) if not c.blocked]
         if len(passing) == 2:

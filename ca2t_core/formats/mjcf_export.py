@@ -58,7 +58,7 @@ def write_mjcf(obj: ArticulatedObject, folder, overwrite: bool = False,
 def _mjcf(obj: ArticulatedObject, tmp: Path, density: float) -> str:
     from .objfile import write_obj
     frames = link_frames(obj)
-    names = {l.name: "_".join(l.name.split()) for l in obj.links}
+    names = {link.name: "_".join(link.name.split()) for link in obj.links}
     meshes, materials = [], []
     for link in obj.links:
         mesh = link.mesh.transformed(_translation(-frames[link.name]))
@@ -97,13 +97,13 @@ def _mjcf(obj: ArticulatedObject, tmp: Path, density: float) -> str:
         lines.append(f"{ind}</body>")
         return lines
 
-    root = next(l for l in obj.links if l.parent is None)
+    root = next(link for link in obj.links if link.parent is None)
     out = [f'<mujoco model="{_xml(obj.name)}">',
            f'\t<compiler angle="radian" meshdir="{MESH_DIR}" inertiafromgeom="false"/>',
            '\t<option gravity="0 0 -9.81"/>', "\t<asset>",
            *[f'\t\t<mesh name="{_xml(m)}" file="{_xml(m)}.obj" inertia="shell"/>' for m in meshes],
            *materials, "\t</asset>", "\t<worldbody>", *body(root, "\t\t"), "\t</worldbody>"]
-    pairs = [(names[l.parent], names[l.name]) for l in obj.links if l.parent is not None]
+    pairs = [(names[link.parent], names[link.name]) for link in obj.links if link.parent is not None]
     if pairs:
         out += ["\t<contact>", *[f'\t\t<exclude body1="{_xml(a)}" body2="{_xml(b)}"/>' for a, b in pairs],
                 "\t</contact>"]

@@ -121,7 +121,7 @@ def read_mtl(path, root=None) -> dict:
                 if os.path.isfile(os.path.join(root, tex)):
                     cur.texture = tex
                 else:
-                    warnings.warn(f"{path}: texture {args[-1]!r} not found; using the diffuse colour")
+                    warnings.warn(f"{path}: texture {args[-1]!r} not found; using the diffuse colour", stacklevel=1)
         except ValueError:
             raise ObjectFolderError(path, f"line {n}: cannot parse {line.strip()!r}") from None
     return materials
@@ -142,7 +142,7 @@ def unique_material_names(materials: list) -> list:
     return out
 
 
-def write_mtl(path, materials: list, texture_paths: list = None) -> None:
+def write_mtl(path, materials: list, texture_paths: list | None = None) -> None:
     """Write ``materials`` (list of Material) as an ``.mtl``.
 
     ``texture_paths``: per material, the ``map_Kd`` path to write (relative to the ``.mtl``), or
@@ -152,7 +152,7 @@ def write_mtl(path, materials: list, texture_paths: list = None) -> None:
     if texture_paths is None:
         texture_paths = [m.texture for m in materials]
     lines = []
-    for m, name, tex in zip(materials, names, texture_paths):
+    for m, name, tex in zip(materials, names, texture_paths, strict=True):
         r, g, b = (float(c) for c in m.diffuse)
         lines += [f"newmtl {name}",
                   f"Kd {r:.6f} {g:.6f} {b:.6f}",
@@ -326,7 +326,7 @@ def read_obj(path, root=None) -> Mesh:
                 for mname, mat in read_mtl(full, root).items():
                     library.setdefault(mname, mat)
             else:
-                warnings.warn(f"{path}: material library {name!r} not found; using grey materials")
+                warnings.warn(f"{path}: material library {name!r} not found; using grey materials", stacklevel=1)
     face_mat = np.repeat(np.concatenate(line_mat) if line_mat else np.zeros(0, np.int64), ntri)
     if (face_mat < 0).any():
         # faces before any usemtl: one extra default material at the end
@@ -346,7 +346,7 @@ def _write_text(path, text: str) -> None:
         f.write(text)
 
 
-def write_obj(path, mesh: Mesh, mtl_name: str = None) -> None:
+def write_obj(path, mesh: Mesh, mtl_name: str | None = None) -> None:
     """Write ``mesh`` as a triangle ``.obj``, vertices as stored (``%.6f``).
 
     ``mtl_name``: the ``.mtl`` file name written in ``mtllib`` (next to the ``.obj``), or None for
@@ -371,7 +371,7 @@ def write_obj(path, mesh: Mesh, mtl_name: str = None) -> None:
         # one usemtl per run of equal material ids, faces kept in their order
         cuts = np.flatnonzero(np.diff(mids)) + 1
         bounds = np.concatenate([[0], cuts, [len(faces)]])
-        for a, b in zip(bounds[:-1], bounds[1:]):
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
             if names and 0 <= mids[a] < len(names):
                 out.append(f"usemtl {names[mids[a]]}\n")
             if uv_idx is None:

@@ -87,7 +87,7 @@ def _unlink(path: Path) -> None:
 
 
 class OutputPlan:
-    def __init__(self, inputs: dict, reads: dict = None, protected: dict = None):
+    def __init__(self, inputs: dict, reads: dict | None = None, protected: dict | None = None):
         """``inputs``: option name -> path (None entries are ignored) the outputs must not touch;
         ``reads``: description -> a file an input reads (a mesh's ``.mtl``); ``protected``:
         description -> a folder an input reads whose files no output may be."""
@@ -201,7 +201,7 @@ class OutputPlan:
             if tmp is not None and (not tmp.exists() or (not folder and tmp.stat().st_size == 0)):
                 raise InputError(f"{option} {final}: nothing was written")
         try:
-            for option, final, tmp, folder in self.outputs:
+            for _option, final, tmp, folder in self.outputs:
                 if tmp is None:
                     continue
                 if folder and final.exists():

@@ -253,7 +253,7 @@ def _cross_check(path: Path, entries, kinds: dict) -> dict:
     """Labels ``{link_N: name}`` from mobility_v2.json, warning where its joint kinds disagree
     with the URDF's (``kinds``: link -> its joint types after helper collapse; the URDF wins)."""
     if not isinstance(entries, list):
-        warnings.warn(f"{path}: not a list of links; ignored")
+        warnings.warn(f"{path}: not a list of links; ignored", stacklevel=1)
         return {}
     labels = {}
     for e in entries:
@@ -265,7 +265,7 @@ def _cross_check(path: Path, entries, kinds: dict) -> dict:
         need = {"hinge": {"revolute", "continuous"}, "slider": {"prismatic"}}.get(e.get("joint"))
         if need and not (kinds.get(link, set()) & need):
             warnings.warn(f"{path}: {link} is a {e.get('joint')!r} here but mobility.urdf gives "
-                          f"{sorted(kinds.get(link, set())) or 'no joint'}; using the URDF")
+                          f"{sorted(kinds.get(link, set())) or 'no joint'}; using the URDF", stacklevel=1)
     return labels
 
 
@@ -362,7 +362,7 @@ def load_object(folder) -> ArticulatedObject:
                 parent_of[k] = parent_of[top]
             if not kids:
                 warnings.warn(f"{urdf}: link {top!r} has no visuals and nothing below it; "
-                              "dropped with its joint")
+                              "dropped with its joint", stacklevel=1)
             dropped.add(top)
     kept = [g for g in members if g not in dropped]
     names = {g: group_name(g) for g in kept}
@@ -375,7 +375,7 @@ def load_object(folder) -> ArticulatedObject:
             labels.update(_cross_check(folder / MOBILITY_JSON,
                                        _read_json(folder / MOBILITY_JSON), kinds))
         except ObjectFolderError as e:    # only a cross-check: a broken one is not fatal
-            warnings.warn(str(e) + "; ignored")
+            warnings.warn(str(e) + "; ignored", stacklevel=1)
     if (folder / SEMANTICS).is_file():
         labels.update({k: v[1] for k, v in _read_semantics(folder / SEMANTICS).items()})
     meta: dict = {}
@@ -387,7 +387,7 @@ def load_object(folder) -> ArticulatedObject:
         meta = dict(meta)
         category = str(meta.pop("model_cat", "unknown"))
     else:
-        warnings.warn(f"{folder / META_JSON}: missing; category set to 'unknown'")
+        warnings.warn(f"{folder / META_JSON}: missing; category set to 'unknown'", stacklevel=1)
 
     # links in URDF order of the link that names them; joints by child, outermost first
     file_order = {n: i for i, n in enumerate(links)}
@@ -440,25 +440,25 @@ def _attr(s: str) -> str:
 def link_name_map(obj: ArticulatedObject) -> dict:
     """``{in-memory link name: written name}``. Names already all ``link_N`` (and unique) are
     kept; otherwise every link becomes ``link_<i>`` by its position in ``obj.links``."""
-    names = [l.name for l in obj.links]
+    names = [link.name for link in obj.links]
     if len(set(names)) == len(names) and all(_LINK_NAME.match(n) for n in names):
         return {n: n for n in names}
     return {n: f"link_{i}" for i, n in enumerate(names)}
 
 
 def _check_object(obj: ArticulatedObject) -> None:
-    names = [l.name for l in obj.links]
+    names = [link.name for link in obj.links]
     if len(set(names)) != len(names):
         raise InputError(f"object {obj.name!r}: link names are not unique: {names}")
     known = set(names)
-    roots = [l.name for l in obj.links if l.parent is None]
+    roots = [link.name for link in obj.links if link.parent is None]
     if len(roots) != 1:
         raise InputError(f"object {obj.name!r}: needs exactly one root link (parent None), "
                          f"has {roots}")
-    for l in obj.links:
-        if l.parent is not None and l.parent not in known:
-            raise InputError(f"object {obj.name!r}: link {l.name!r} hangs from unknown link "
-                             f"{l.parent!r}")
+    for link in obj.links:
+        if link.parent is not None and link.parent not in known:
+            raise InputError(f"object {obj.name!r}: link {link.name!r} hangs from unknown link "
+                             f"{link.parent!r}")
     for j in obj.joints:
         if j.child not in known or j.parent not in known:
             raise InputError(f"object {obj.name!r}: joint {j.name!r} refers to unknown links")
@@ -475,7 +475,7 @@ def _check_object(obj: ArticulatedObject) -> None:
         if not (j.lower <= j.upper):
             raise InputError(f"object {obj.name!r}: joint {j.name!r} has lower > upper")
     # every link must reach the root (no cycles through `parent`)
-    parent = {l.name: l.parent for l in obj.links}
+    parent = {link.name: link.parent for link in obj.links}
     for n in names:
         seen = set()
         while n is not None:
@@ -493,7 +493,7 @@ def _segments(link: Link) -> list:
     if not link.visuals or sum(counts) != len(mesh.faces):
         return [("_".join((link.label or link.name).split()), mesh)] if len(mesh.faces) else []
     out, a = [], 0
-    for (vname, _), c in zip(link.visuals, counts):
+    for (vname, _), c in zip(link.visuals, counts, strict=True):
         if c:
             f = mesh.faces[a:a + c]
             used, inverse = np.unique(f, return_inverse=True)
@@ -584,8 +584,8 @@ def write_object(obj: ArticulatedObject, folder, overwrite: bool = False, source
     folder = Path(folder)
     _check_output_folder(folder, overwrite)
     rename = link_name_map(obj)
-    index = {rename[l.name]: int(_LINK_NAME.match(rename[l.name]).group(1)) for l in obj.links}
-    by_new = {rename[l.name]: l for l in obj.links}
+    index = {rename[link.name]: int(_LINK_NAME.match(rename[link.name]).group(1)) for link in obj.links}
+    by_new = {rename[link.name]: link for link in obj.links}
     order = sorted(by_new, key=lambda n: index[n])
     joints_of = {n: [j for j in obj.joints if rename[j.child] == n] for n in order}
     next_joint = max(index.values()) + 1

@@ -98,7 +98,7 @@ def packed(prediction, poly_parts, split, labels=None) -> str:
     d = json.loads(json.dumps(encode(prediction, faces=False)))  # the JSON types, as pack's copy
     for i, part in enumerate(d.get("parts", [])):
         part["split"] = bool(split[i])
-    for h, label in zip(d.get("hypotheses", []) if labels is not None else [], labels or []):
+    for h, label in zip(d.get("hypotheses", []) if labels is not None else [], labels or [], strict=True):
         h["label"] = label
     if d.get("parts"):
         d["face_parts"] = _packed_ids(np.asarray(poly_parts, dtype=np.int32))

@@ -93,7 +93,7 @@ def link_frames(obj: ArticulatedObject) -> dict:
     """{link name: (3,) origin of its URDF frame}: its innermost joint's axis point, the parent's
     frame for a link without joints, the world origin for the root."""
     frames: dict = {}
-    pending = [l.name for l in obj.links]
+    pending = [link.name for link in obj.links]
     while pending:
         n = next(n for n in pending if obj.link(n).parent is None or obj.link(n).parent in frames)
         pending.remove(n)
@@ -138,7 +138,7 @@ def _copy_textures(materials, source, tmp: Path) -> list:
 
 def _blender_urdf(obj: ArticulatedObject, tmp: Path, density: float, source) -> str:
     frames = link_frames(obj)
-    names = {l.name: "_".join(l.name.split()) for l in obj.links}
+    names = {link.name: "_".join(link.name.split()) for link in obj.links}
     out = ['<?xml version="1.0" ?>', f'<robot name="{_xml(obj.name)}">']
     joints = []
     for link in obj.links:
@@ -213,7 +213,7 @@ def _add_simulation_tags(path: Path, obj: ArticulatedObject, density: float) -> 
     and moved by the visual offset."""
     from .partnet import link_name_map
     rename = link_name_map(obj)
-    meshes = {rename[l.name]: l.mesh for l in obj.links}
+    meshes = {rename[link.name]: link.mesh for link in obj.links}
     tree = ET.parse(path)
     root = tree.getroot()
     rot = CANONICAL_TO_PARTNET[:3, :3]

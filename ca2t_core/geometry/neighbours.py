@@ -70,7 +70,7 @@ def within(points, others, radius: float) -> np.ndarray:
     # chunks of whole points, each with PAIRS_PER_CHUNK pairs at most plus those of its first point
     cum = np.cumsum(per_point)
     bounds = np.unique(np.searchsorted(cum, np.arange(PAIRS_PER_CHUNK, cum[-1], PAIRS_PER_CHUNK), "right"))
-    for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(cp)]):
+    for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(cp)], strict=True):
         n = count[a:b].reshape(-1)
         total = int(n.sum())
         if total == 0:

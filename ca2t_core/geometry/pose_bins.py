@@ -63,7 +63,8 @@ def encode_poses(azimuth, elevation, inplane, config):
     """
     values = [np.asarray(v, dtype=np.float64).reshape(-1) for v in (azimuth, elevation, inplane)]
     values = np.broadcast_arrays(*values)
-    bins, offsets = zip(*(_encode_axis(v, *layout) for v, layout in zip(values, bin_layout(config))))
+    per_axis = [_encode_axis(v, *layout) for v, layout in zip(values, bin_layout(config), strict=True)]
+    bins, offsets = zip(*per_axis, strict=True)
     return np.stack(bins, axis=1), np.stack(offsets, axis=1)
 
 

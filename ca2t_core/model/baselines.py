@@ -62,7 +62,7 @@ def moving_area_shares(data) -> np.ndarray:
     """(N,) per sample of a :class:`~ca2t_core.data.dataset.RenderedDataset`: the moving links' share
     of the object's surface area."""
     return np.array([float(data.objects[o].area_shares()[m].sum())
-                     for o, m in zip(data.object_index, data.moving_links)])
+                     for o, m in zip(data.object_index, data.moving_links, strict=True)])
 
 
 def baseline_statistics(data, config, seed: int = 0) -> dict:

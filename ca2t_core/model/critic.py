@@ -93,7 +93,7 @@ class JointCritic:
 class Critic:
     """The trained critic loaded once (default: ``ca2t_core/weights/joint_critic.pt``)."""
 
-    def __init__(self, model, config: CriticConfig, path: Path | None = None, record: dict = None):
+    def __init__(self, model, config: CriticConfig, path: Path | None = None, record: dict | None = None):
         self.model = model.eval()
         self.config = config
         self.path = path

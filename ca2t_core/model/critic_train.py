@@ -238,7 +238,7 @@ def validate(model, groups: list) -> dict:
             p = torch.from_numpy(photo)[None].expand(len(views), -1, -1, -1)
             s = model(p, torch.from_numpy(views)).numpy()
             top1.append(bool(s[0] > s[1:].max()))
-            for kind, v in zip(kinds[1:], s[1:]):
+            for kind, v in zip(kinds[1:], s[1:], strict=True):
                 beats[kind].append(bool(s[0] > v))
     model.train()
     out = {"val_top1": float(np.mean(top1)) if top1 else None}
@@ -381,15 +381,16 @@ def draw_critic_curve(log_path, png_path, size=(900, 420)) -> None:
     d.rectangle([left, top, right, bottom], outline=(160, 160, 160))
     if len(vals) >= 2:
         x1 = max(vals[-1]["step"], 1)
-        sx = lambda x: left + x / x1 * (right - left)
-        sy = lambda v: bottom - v * (bottom - top)
+        def sx(x):
+            return left + x / x1 * (right - left)
+        def sy(v):
+            return bottom - v * (bottom - top)
         for g in (0.25, 0.5, 0.75):
             d.line([(left, sy(g)), (right, sy(g))], fill=(225, 225, 225))
             d.text((10, sy(g) - 6), f"{g:.2f}", fill=(90, 90, 90))
+        colours = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189)]
         series = [("val_top1", "top-1 of 12", (0, 0, 0))] + [
-            (f"val_beats_{k}", f"beats {k}", c) for k, c in zip(NEGATIVE_KINDS, [(31, 119, 180), (255, 127, 14),
-                                                                           (44, 160, 44), (214, 39, 40), (148, 103,
-                                                                                                          189)])]
+            (f"val_beats_{k}", f"beats {k}", c) for k, c in zip(NEGATIVE_KINDS, colours, strict=True)]
         for j, (key, name, colour) in enumerate(series):
             pts = [(sx(r["step"]), sy(r[key])) for r in vals if r.get(key) is not None]
             if len(pts) >= 2:

@@ -223,8 +223,8 @@ def write_per_sample(records: list, path) -> None:
 
 
 def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 0, grey: bool = False,
-             refine: str = "raw", batch_size: int = 32, camera_noise: float = None,
-             label_masks: bool = False, oracles: tuple = (), per_sample: list = None):
+             refine: str = "raw", batch_size: int = 32, camera_noise: float | None = None,
+             label_masks: bool = False, oracles: tuple = (), per_sample: list | None = None):
     """Score CA2T-Net (``predictor``) and the baselines on every sample of ``data``.
 
     ``grey``: every image replaced by flat grey; ``refine``: the Predictor's refinement mode
@@ -284,8 +284,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 noise = np.random.default_rng([seed, i, 3]).normal(0, 1, 3) * [1, 1, 0.5] * float(camera_noise)
                 cams.append(camera_matrix_np(np.array([pose["azimuth"], pose["elevation"], pose["inplane"]])
                                              + noise, pose["fov"], pose["distance"]))
-        pps = predictor.predict_points_batch(*zip(*inputs), cameras=cams)
-        for i, pp, (image, *_rest) in zip(idx, pps, inputs):
+        pps = predictor.predict_points_batch(*zip(*inputs, strict=True), cameras=cams)
+        for i, pp, (image, *_rest) in zip(idx, pps, inputs, strict=True):
             obj = data.objects[data.object_index[i]]
             meta, rng = data.meta[i], rngs[i]
             gt = MotionParams.from_dict(meta["motion"]).canonical()

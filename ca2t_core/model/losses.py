@@ -21,8 +21,8 @@ __all__ = ["ca2t_loss", "mask_loss", "part_choice_loss"]
 
 def _huber(pred, target, delta):
     """(B, ...) -> (B,) Huber summed over non-batch dimensions."""
-    l = F.huber_loss(pred, target, reduction="none", delta=delta)
-    return l.reshape(l.shape[0], -1).sum(1)
+    per = F.huber_loss(pred, target, reduction="none", delta=delta)
+    return per.reshape(per.shape[0], -1).sum(1)
 
 
 def ca2t_loss(out: dict, batch: dict, config):

@@ -204,7 +204,7 @@ def aggregate(results) -> dict:
     a metric without samples (empty subset) is None; ``n`` = number of samples.
     """
     results = list(results)
-    out = {k: None for k in METRIC_KEYS}
+    out = dict.fromkeys(METRIC_KEYS)
     out["n"] = len(results)
     if not results:
         return out

@@ -453,7 +453,7 @@ class CA2TNet(nn.Module):
         device = bins[0].device
         b = np.stack([x.argmax(1).cpu().numpy() for x in bins], axis=1)
         o = np.stack([oo.gather(1, x.argmax(1, keepdim=True)).squeeze(1).cpu().numpy()
-                      for oo, x in zip(offsets, bins)], axis=1)
+                      for oo, x in zip(offsets, bins, strict=True)], axis=1)
         angles = torch.from_numpy(decode_poses(b, o, self.config)).to(device)
         fov = float(np.mean(self.config.fov_range))
         radius = points.norm(dim=2).max(dim=1).values.double()
@@ -508,7 +508,7 @@ def decode(out: dict, config) -> dict:
     """
     bins = np.stack([b.argmax(1).cpu().numpy() for b in out["bins"]], axis=1)
     offsets = np.stack([o.gather(1, b.argmax(1, keepdim=True)).squeeze(1).cpu().numpy()
-                        for o, b in zip(out["offsets"], out["bins"])], axis=1)
+                        for o, b in zip(out["offsets"], out["bins"], strict=True)], axis=1)
     angles = decode_poses(bins, offsets, config)
     mtype = out["type"].argmax(1).cpu().numpy()
     axis = out["axis"].double().cpu().numpy()

@@ -160,7 +160,7 @@ def build_mask_net(config: MaskNetConfig):
             for stage in self.down:
                 x = stage(x)
                 skips.append(x)
-            for stage, skip in zip(self.up, reversed(skips[:-1])):
+            for stage, skip in zip(self.up, reversed(skips[:-1]), strict=True):
                 x = F.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
                 x = stage(torch.cat([x, skip], 1))
             return self.head(x)
@@ -185,7 +185,7 @@ class MaskMaps:
 class PartMaskEstimator:
     """The trained estimator loaded once (default ``ca2t_core/weights/part_mask.pt``)."""
 
-    def __init__(self, model, config: MaskNetConfig, path: Path | None = None, record: dict = None):
+    def __init__(self, model, config: MaskNetConfig, path: Path | None = None, record: dict | None = None):
         self.model = model.eval()
         self.config = config
         self.path = path
@@ -210,7 +210,7 @@ class PartMaskEstimator:
             return self.model(torch.from_numpy(np.asarray(photos, np.float32)),
                               torch.from_numpy(np.asarray(drawings, np.float32))).float().numpy()
 
-    def estimate(self, image, points, labels, pose: CameraPose, size: int = None) -> MaskMaps:
+    def estimate(self, image, points, labels, pose: CameraPose, size: int | None = None) -> MaskMaps:
         """:class:`MaskMaps` of ``image`` (R, R, 3) uint8 (the network input) for the rest-state
         ``points`` (N, 3) / ``labels`` (N,) drawn at ``pose``; ``size`` the image side of
         :attr:`MaskMaps.image` (default R)."""

@@ -90,7 +90,7 @@ def output_plan(args):
 def inference_like_pose(pose: CameraPose, rng: np.random.Generator) -> CameraPose:
     """``pose`` moved by an error like the inference camera's (:data:`POSE_ERROR_SCALES`); with
     :data:`GUESS_SHARE` the predictor's fov and framing distance, else the true ones jittered."""
-    scales, shares = zip(*POSE_ERROR_SCALES)
+    scales, shares = zip(*POSE_ERROR_SCALES, strict=True)
     s = float(scales[int(rng.choice(len(scales), p=np.asarray(shares) / sum(shares)))])
     az = pose.azimuth + rng.normal(0, s)
     el = float(np.clip(pose.elevation + rng.normal(0, 0.7 * s), -89.0, 89.0))
@@ -129,7 +129,7 @@ class MaskSampler:
             sel = rng.choice(len(pts), size=min(DRAW_POINTS, len(pts)), replace=False)
             self.points.append((pts[sel], lab[sel]))
 
-    def sample(self, i: int, rng: np.random.Generator, flip: bool = None):
+    def sample(self, i: int, rng: np.random.Generator, flip: bool | None = None):
         """(photo (3, S, S), drawing (3, S, S), targets (3, S, S) float32, known (S, S) bool, window)."""
         d = self.data
         pts, lab = self.points[int(d.object_index[i])]
@@ -198,7 +198,7 @@ def validate_masks(model, sampler: MaskSampler, val: list) -> dict:
             photos = torch.from_numpy(np.stack([v[1][0] for v in chunk]))
             drawings = torch.from_numpy(np.stack([v[1][1] for v in chunk]))
             prob = torch.sigmoid(model(photos, drawings)).numpy()
-            for (i, (_, _, targets, known, window)), p in zip(chunk, prob):
+            for (i, (_, _, targets, known, window)), p in zip(chunk, prob, strict=True):
                 for c, name in enumerate(MASK_CHANNELS):
                     t, q = (targets[c] > 0.5) & known, (p[c] >= 0.5) & known
                     union = np.logical_or(t, q).sum()
@@ -318,7 +318,7 @@ def _train_mask(args, resumed: bool) -> None:
             break
         t0 = time.perf_counter()
         items = [train[owner[i]].sample(int(i - first[owner[i]]), rng) for i in rng.integers(n_train, size=BATCH)]
-        photos, drawings, targets, known, _ = zip(*items)
+        photos, drawings, targets, known, _ = zip(*items, strict=True)
         t1 = time.perf_counter()
         logits = model(torch.from_numpy(np.stack(photos)), torch.from_numpy(np.stack(drawings)))
         loss, parts = mask_losses(logits, torch.from_numpy(np.stack(targets)), torch.from_numpy(np.stack(known)))
@@ -359,7 +359,7 @@ CURVE_SERIES = (("val_moving_iou_image64", "moving part, whole image", (214, 39,
                 ("val_object_iou", "object", (31, 119, 180), 1))
 
 
-def draw_mask_curve(log_path, png_path, reference: dict = None, size=(900, 420)) -> None:
+def draw_mask_curve(log_path, png_path, reference: dict | None = None, size=(900, 420)) -> None:
     """The validation IoUs of a ``train-mask`` log over training hours (all runs of it: grey
     lines where a run resumed), with ``reference`` {label: IoU} drawn as dotted levels (PIL)."""
     from PIL import Image, ImageDraw
@@ -379,8 +379,10 @@ def draw_mask_curve(log_path, png_path, reference: dict = None, size=(900, 420))
     left, right, top, bottom = 50, w - 220, 20, h - 40
     d.rectangle([left, top, right, bottom], outline=(160, 160, 160))
     hours = max([v["seconds"] for v in vals] + [1.0]) / 3600.0
-    sx = lambda s: left + s / 3600.0 / hours * (right - left)
-    sy = lambda v: bottom - v * (bottom - top)
+    def sx(s):
+        return left + s / 3600.0 / hours * (right - left)
+    def sy(v):
+        return bottom - v * (bottom - top)
     for g in (0.25, 0.5, 0.75):
         d.line([(left, sy(g)), (right, sy(g))], fill=(225, 225, 225))
         d.text((10, sy(g) - 6), f"{g:.2f}", fill=(90, 90, 90))

@@ -138,8 +138,10 @@ def draw_loss_curve(log_path, png_path, size=(900, 500)) -> None:
         lo, hi = math.log10(max(min(vals), 1e-6)), math.log10(max(vals))
         hi = hi if hi > lo else lo + 1
         x0, x1 = xs[0], max(xs[-1], xs[0] + 1)
-        sx = lambda x: left + (x - x0) / (x1 - x0) * (right - left)
-        sy = lambda v: bottom - (math.log10(max(v, 1e-6)) - lo) / (hi - lo) * (bottom - top)
+        def sx(x):
+            return left + (x - x0) / (x1 - x0) * (right - left)
+        def sy(v):
+            return bottom - (math.log10(max(v, 1e-6)) - lo) / (hi - lo) * (bottom - top)
         for j, (k, color) in enumerate(keys):
             pts = [(sx(r["step"]), sy(r["loss"][k])) for r in steps if k in r["loss"]]
             if len(pts) >= 2:

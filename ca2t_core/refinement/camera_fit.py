@@ -51,7 +51,7 @@ def fit_cameras(points, targets: Targets, guess: CameraPose, keep: int = 3, star
     scene = ArticulatedScene(pts, np.zeros(len(pts), bool), still, Targets(targets.object, None, targets.estimated))
     poses = start_poses(guess)
     margins = initial_margins([(scene, p, 0.0) for p in poses])
-    views = [View(p.azimuth, p.elevation, p.inplane, p.fov, float(m), 0.0) for p, m in zip(poses, margins)]
+    views = [View(p.azimuth, p.elevation, p.inplane, p.fov, float(m), 0.0) for p, m in zip(poses, margins, strict=True)]
     scores = score_views([(scene, v) for v in views])
     order = list(np.argsort(-scores, kind="stable")[:starts])
     if 0 not in order:            # the guess is always searched

@@ -108,7 +108,7 @@ def draw_hypotheses(points, hypotheses, size: int = VIEW_SIZE, window: Window = 
             layers = _Layer.splat(m_uv.reshape(len(members), -1, 2), m_depth.reshape(len(members), -1), moved, size)
         else:
             layers = [at_rest] * len(members)   # nothing moves: an empty layer
-        for (k, _), layer in zip(members, layers):
+        for (k, _), layer in zip(members, layers, strict=True):
             label, near = static.under(layer)
             out[k, 0] = label == 2
             out[k, 1] = label == 1
@@ -134,7 +134,7 @@ class _Layer:
         winners = splat_winners(uv, depth, size, SPLAT)
         if winners.ndim == 2:
             return cls(winners, index, depth)
-        return [cls(w, index, d) for w, d in zip(winners, depth)]
+        return [cls(w, index, d) for w, d in zip(winners, depth, strict=True)]
 
     def under(self, top) -> tuple:
         """(labels, float32 depth) of this layer (label 1) and ``top`` (label 2) in one z-buffer:

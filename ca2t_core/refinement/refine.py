@@ -348,8 +348,8 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
     swept = magnitude_sweeps([(scene_of(hyp), View(pose.azimuth, pose.elevation, pose.inplane, pose.fov,
                                                    float(margin), hyp.motion.magnitude),
                                default_magnitudes(hyp.motion.type, hyp.motion.magnitude), hyp.motion.magnitude, gain)
-                              for hyp, margin in zip(hyps, margins)])
-    for hyp, (view, score, _) in zip(hyps, swept):
+                              for hyp, margin in zip(hyps, margins, strict=True)])
+    for hyp, (view, score, _) in zip(hyps, swept, strict=True):
         hyp.extra["view"], hyp.render_score = view, score
         hyp.score = score - prior_weight * hyp.prior
     hyps.sort(key=lambda hyp: -hyp.score)
@@ -362,19 +362,19 @@ def _render_and_compare(points, labels, hyps, pose: CameraPose, targets: Targets
     swept = magnitude_sweeps([(scene_of(hyp), view, np.append(default_magnitudes(hyp.motion.type,
                                                                                  hyp.extra["network_magnitude"]),
                                                               view.magnitude), None, 0.0)
-                              for hyp, (view, _) in zip(finalists, searched)])
+                              for hyp, (view, _) in zip(finalists, searched, strict=True)])
     polished = refine_views([(scene_of(hyp), view, settings.magnitude_evals)
-                             for hyp, (view, _, _) in zip(finalists, swept)], camera=False)
+                             for hyp, (view, _, _) in zip(finalists, swept, strict=True)], camera=False)
     # The camera found, at the network's magnitude: another magnitude stays only when it
     # explains the photo clearly better.
-    moved = [k for k, (hyp, (view, _)) in enumerate(zip(finalists, polished))
+    moved = [k for k, (hyp, (view, _)) in enumerate(zip(finalists, polished, strict=True))
              if abs(view.magnitude - hyp.extra["network_magnitude"]) > 1e-9]
     at_network = {k: replace(polished[k][0], magnitude=finalists[k].extra["network_magnitude"]) for k in moved}
     network_scores = score_views([(scene_of(finalists[k]), at_network[k]) for k in moved])
-    for k, score_at_network in zip(moved, network_scores):
+    for k, score_at_network in zip(moved, network_scores, strict=True):
         if polished[k][1] - score_at_network < gain:
             polished[k] = (at_network[k], float(score_at_network))
-    for hyp, (view, score) in zip(finalists, polished):
+    for hyp, (view, score) in zip(finalists, polished, strict=True):
         hyp.extra["view"], hyp.render_score = view, score
         hyp.score = hyp.render_score - prior_weight * hyp.prior
     hyps.sort(key=lambda hyp: -hyp.score)

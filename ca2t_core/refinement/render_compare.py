@@ -158,7 +158,7 @@ def _far_first(depth, render) -> np.ndarray:
         return np.sort((far << 32) | np.arange(m, dtype=np.int64)) & np.int64(2 ** 32 - 1)
     cuts = np.flatnonzero(np.diff(render)) + 1
     orders = []
-    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [m]])):
+    for lo, hi in zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [m]]), strict=True):
         key = -depth[lo:hi]
         order = np.argsort(key)
         if (key[order[1:]] == key[order[:-1]]).any():
@@ -356,7 +356,8 @@ def score_views(pairs) -> np.ndarray:
     with_part = pairs[0][0].targets.part is not None
     labels = render_views(pairs, with_part)
     return np.array([mask_score(label > 0, label == 2 if with_part else None, scene.targets.object,
-                                scene.targets.part, scene.part_weight) for label, (scene, _) in zip(labels, pairs)])
+                                scene.targets.part, scene.part_weight)
+                     for label, (scene, _) in zip(labels, pairs, strict=True)])
 
 
 def initial_margins(items) -> np.ndarray:
@@ -365,7 +366,7 @@ def initial_margins(items) -> np.ndarray:
     views = [(scene, View(pose.azimuth, pose.elevation, pose.inplane, pose.fov, 1.0, magnitude))
              for scene, pose, magnitude in items]
     out = []
-    for label, (scene, _) in zip(render_views(views, with_part=False), views):
+    for label, (scene, _) in zip(render_views(views, with_part=False), views, strict=True):
         area, target = float((label > 0).sum()), float(scene.targets.object.sum())
         out.append(1.1 if target <= 0 or area == 0 else float(np.clip(np.sqrt(area / target), *MARGIN_BOUNDS)))
     return np.array(out)
@@ -410,7 +411,7 @@ def pattern_steps(x0, steps, free, min_scale: float = 0.125, max_evals: int = 15
                 y[i] += s * steps[i] * scale
                 trials.append(y)
             values = yield trials
-            for y, fy in zip(trials, values):
+            for y, fy in zip(trials, values, strict=True):
                 evals += 1
                 if fy > fx + 1e-9:
                     x, fx, improved = y, fy, True
@@ -452,7 +453,7 @@ def refine_views(searches, camera: bool = True, magnitude: bool = True) -> list:
     return results
 
 
-def magnitude_sweep(scene: ArticulatedScene, view: View, values, keep: float = None,
+def magnitude_sweep(scene: ArticulatedScene, view: View, values, keep: float | None = None,
                     gain: float = 0.0) -> tuple:
     """The best of ``values`` as the magnitude at a fixed camera; returns (View, score, score at
     ``keep``). With ``keep`` (one of ``values``, the network's magnitude), another value wins
@@ -465,11 +466,11 @@ def magnitude_sweeps(sweeps) -> list:
     one photo), every view of all of them rendered in one batch."""
     views = [[View(view.azimuth, view.elevation, view.inplane, view.fov, view.margin, float(m)) for m in values]
              for _, view, values, _, _ in sweeps]
-    scores = score_views([(sweep[0], v) for sweep, vs in zip(sweeps, views) for v in vs]).tolist()
+    scores = score_views([(sweep[0], v) for sweep, vs in zip(sweeps, views, strict=True) for v in vs]).tolist()
     out, at = [], 0
-    for (_, _, _, keep, gain), vs in zip(sweeps, views):
+    for (_, _, _, keep, gain), vs in zip(sweeps, views, strict=True):
         best, kept = (vs[0], -np.inf), None
-        for v, s in zip(vs, scores[at:at + len(vs)]):
+        for v, s in zip(vs, scores[at:at + len(vs)], strict=True):
             if keep is not None and abs(v.magnitude - abs(keep)) < 1e-12:
                 kept = (v, s)
             if s > best[1]:

@@ -82,7 +82,7 @@ def line_distance(point, origin, axis) -> float:
 
 
 def candidate_cost(candidate: JointCandidate, predicted: MotionParams, type_probability: float,
-                   origin_weight: float = 1.0, flip_cost: float = None,
+                   origin_weight: float = 1.0, flip_cost: float | None = None,
                    settings: SnapSettings = DEFAULT_SNAP) -> float:
     """Disagreement of ``candidate`` with the network's ``predicted`` motion (canonical sign),
     whose type has probability ``type_probability``; lower is better. ``origin_weight`` scales

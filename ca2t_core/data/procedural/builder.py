@@ -83,9 +83,9 @@ class ObjectBuilder:
         if not lower <= 0.0 <= upper or not lower < upper:
             raise ValueError(f"joint limits {lower}..{upper} must contain the rest state 0")
         name = f"link_{len(self.parts) + 1}"
-        self.parts.append((label, mesh, dict(type=joint_type, axis=np.asarray(axis, float),
-                                             origin=np.asarray(origin, float),
-                                             lower=float(lower), upper=float(upper)), parent))
+        self.parts.append((label, mesh, {"type": joint_type, "axis": np.asarray(axis, float),
+                                         "origin": np.asarray(origin, float),
+                                         "lower": float(lower), "upper": float(upper)}, parent))
         return name
 
     def build(self, min_part_area: float = Config().min_part_area) -> ArticulatedObject:

@@ -63,7 +63,7 @@ class Style:
 
 # ---- handles -------------------------------------------------------------------------------
 def handle(style: str, center, length: float, vertical: bool, y_face: float, mat, size: float,
-           anchor: float = None):
+           anchor: float | None = None):
     """Handle geometry on a front whose face is at ``y_face`` (handles stick out to -Y).
 
     ``center`` (x, z) on the face; ``length`` along the handle (vertical or horizontal);
@@ -139,8 +139,8 @@ def panel_boxes(x0, x1, z0, z1, y0, y1, style: str, mat, glass=None, accent=None
 
 # ---- fronts --------------------------------------------------------------------------------
 def door(builder: ObjectBuilder, rect, y0: float, style: Style, kind: str, mats: dict, rng,
-         label: str = "door", angle: float = None, handle_style: str = None,
-         handle_length: float = None) -> str:
+         label: str = "door", angle: float | None = None, handle_style: str | None = None,
+         handle_length: float | None = None) -> str:
     """A hinged front over ``rect`` (x0, x1, z0, z1), front face at ``y0``, added to ``builder``.
 
     ``kind``: ``door_left``/``door_right`` (vertical hinge on that side), ``flap_down`` (bottom
@@ -177,7 +177,7 @@ def door(builder: ObjectBuilder, rect, y0: float, style: Style, kind: str, mats:
 
 
 def drawer(builder: ObjectBuilder, rect, opening, y0: float, depth: float, style: Style,
-           mats: dict, rng, label: str = "drawer", handle_style: str = None) -> str:
+           mats: dict, rng, label: str = "drawer", handle_style: str | None = None) -> str:
     """A drawer: a front over ``rect`` (x0, x1, z0, z1) with its face at ``y0`` and an open-top
     tray behind it, ``depth`` deep, inside ``opening`` (x0, x1, z0, z1) with clearance. It
     slides along -Y by up to ``style.drawer_share`` of its depth. Returns the link name."""
@@ -261,12 +261,12 @@ class Carcass:
         fr = np.array([c.frac for c in self.columns], float)
         widths = (x1 - x0 - (n - 1) * t) * fr / fr.sum()
         x = x0
-        for col, w in zip(self.columns, widths):
+        for col, w in zip(self.columns, widths, strict=True):
             m = len(col.rows)
             rf = np.array([r.frac for r in col.rows], float)
             heights = (z1 - z0 - (m - 1) * t) * rf / rf.sum()
             z = z0
-            for row, h in zip(col.rows, heights):
+            for row, h in zip(col.rows, heights, strict=True):
                 row.opening = (x, x + w, z, z + h)
                 z += h + t
             x += w + t

@@ -37,7 +37,7 @@ def similar_parts(obj, ratio: float = 2.0) -> bool:
     """Whether ``obj`` has two movable parts whose surface areas are within ``ratio`` of each
     other (so only the image tells which one moved)."""
     areas = sorted(obj.link(n).mesh.area() for n in obj.movable_links())
-    return any(b <= ratio * a for a, b in zip(areas, areas[1:]))
+    return any(b <= ratio * a for a, b in zip(areas, areas[1:], strict=False))
 
 
 def summary(objects: list) -> str:
@@ -94,7 +94,7 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     skip = set(existing) if args.skip_existing else set()
     written = []
-    for i, name in _progress(list(zip(indices, names)), len(names), args.quiet):
+    for i, name in _progress(list(zip(indices, names, strict=True)), len(names), args.quiet):
         if name in skip:
             continue
         obj = generate_object(category_of(i), object_rng(args.seed, i), name, args.joint_share)

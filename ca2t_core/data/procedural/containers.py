@@ -13,7 +13,7 @@ from .builder import DEG, ObjectBuilder, lid_hinge
 from .casework import Carcass, Cell, Column, Style, add_fronts
 
 
-def open_box(lo, hi, wall: float, mat, inner=None, floor: float = None) -> list:
+def open_box(lo, hi, wall: float, mat, inner=None, floor: float | None = None) -> list:
     """Boxes of an open-top box from ``lo`` to ``hi`` with walls ``wall`` thick; the inside
     faces take ``inner`` (a thin lining layer) when given."""
     (x0, y0, z0), (x1, y1, z1) = lo, hi

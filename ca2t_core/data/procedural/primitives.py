@@ -123,20 +123,20 @@ def box_union(boxes) -> Mesh:
         lower, upper = a[:-1], a[1:]
         # pair p: padded cells p and p + 1 meet at the grid plane coords[k][p]
         for filled, empty, outward in ((lower, upper, 1), (upper, lower, -1)):
-            p, j, l = np.nonzero((filled >= 0) & (empty < 0))
+            p, j, m = np.nonzero((filled >= 0) & (empty < 0))
             if len(p) == 0:
                 continue
             # padded cell j spans grid vertices j - 1 .. j along its axis
             corners = np.zeros((len(p), 4, 3), np.int64)
-            for c, (dj, dl) in enumerate(((-1, -1), (0, -1), (0, 0), (-1, 0))):
+            for c, (dj, dm) in enumerate(((-1, -1), (0, -1), (0, 0), (-1, 0))):
                 corners[:, c, k] = p
                 corners[:, c, others[0]] = j + dj
-                corners[:, c, others[1]] = l + dl
+                corners[:, c, others[1]] = m + dm
             # the quad's normal is e[others[0]] x e[others[1]]: +k except for k = 1 (x cross z = -y)
             if (outward < 0) != (k == 1):
                 corners = corners[:, ::-1]
             quads.append(corners)
-            mids.append(filled[p, j, l])
+            mids.append(filled[p, j, m])
     corners = np.concatenate(quads)
     mid = np.concatenate(mids)
     key = (corners[..., 0] * n[1] + corners[..., 1]) * n[2] + corners[..., 2]
@@ -179,7 +179,7 @@ def loft(sections, heights, material: Material, axis: str = "z", center=(0.0, 0.
     """
     sections = [np.asarray(s, float) for s in sections]
     m, n = len(sections), len(sections[0])
-    rings = np.concatenate([np.column_stack([s, np.full(n, h)]) for s, h in zip(sections, heights)])
+    rings = np.concatenate([np.column_stack([s, np.full(n, h)]) for s, h in zip(sections, heights, strict=True)])
     bottom = np.array([[*sections[0].mean(0), heights[0]]])
     top = np.array([[*sections[-1].mean(0), heights[-1]]])
     v = np.concatenate([rings, bottom, top])
