@@ -25,6 +25,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["CHECKPOINT_FORMAT", "JsonlLog", "WEIGHTS_FORMAT", "add_arguments", "apply_overrides",
@@ -313,72 +314,82 @@ def _output_plan(args, out: Path, log_path: Path, png_path: Path):
     return plan
 
 
+@dataclass
+class _Run:
+    """What the steps of one ``ca2t train`` process share: made by :func:`_set_up`, advanced by
+    :func:`_train_one_epoch`, written by :func:`_save` (the checkpoint) and :class:`JsonlLog`."""
+
+    args: argparse.Namespace
+    out: Path
+    log_path: Path
+    png_path: Path
+    world: int
+    rank: int
+    device: object                    # torch.device
+    main_process: bool
+    progress: bool                    # draw the progress bar (rank 0, no --no-progress)
+    config: object                    # ca2t_core.config.Config
+    model: object                     # CA2TNet
+    net: object                       # the model, or its DistributedDataParallel wrapper
+    optimizer: object
+    state: dict                       # epoch, batch, step, time_used (s): where a resume continues
+    stats: dict                       # the RandMot / FreqMot baseline statistics
+    train_data: object                # RenderedDataset
+    groups: object                    # ViewGroups of train_data
+    val_data: object | None
+    val_groups: object | None
+    log: JsonlLog
+    budget_s: float | None            # --time-budget in seconds
+    total_epochs: int | None          # None: until the budget is spent
+    groups_per_batch: int
+    n_batches: int = 1                # of the epoch under way (the checkpoint's fractional epoch)
+    session_start: float = 0.0        # perf_counter at the start of this process's training
+    time_before: float = 0.0          # time_used at that start (s, from the resumed checkpoint)
+    last_ckpt: float = 0.0            # perf_counter of the last checkpoint write
+
+
 def _train(args, out, log_path, png_path, resumed, world, rank, local_rank, device, main_process) -> int:
-    import torch
     import torch.distributed as dist
-    from torch.utils.data import DataLoader, DistributedSampler
-    from tqdm import tqdm
 
-    from ..config import preset
-    from ..data.dataset import RenderedDataset, ViewGroups, collate_groups, present_samples
-    from ..errors import InputError
-    from .baselines import baseline_statistics
-    from .losses import ca2t_loss
-    from .network import CA2TNet
+    run = _set_up(args, out, log_path, png_path, resumed, world, rank, device, main_process)
+    while run.total_epochs is None or run.state["epoch"] < run.total_epochs:
+        epoch = run.state["epoch"]
+        stop, totals = _train_one_epoch(run, epoch)
+        record = _epoch_record(run, epoch, totals)
+        if run.val_groups is not None and main_process and totals["count"]:
+            record["val"] = validate(run.model, run.val_groups, run.config, device, run.config.val_max_samples)
+        if main_process and totals["count"]:
+            _log_epoch(run, record)
+        if world > 1:
+            dist.barrier()
+        _save(run, "epoch" if not stop else "stop")
+        run.last_ckpt = time.perf_counter()
+        if stop:
+            break
+    if main_process:
+        _save(run, "end")
+        if args.export_fp16:
+            size = export_weights(out, args.export_fp16)
+            print(f"fp16 weights: {args.export_fp16} ({size / 1e6:.1f} MB)")
+        print(f"checkpoint: {out} (step {run.state['step']}, {run.state['time_used'] / 60:.1f} min); "
+              f"log: {log_path}; loss curve: {png_path}")
+    if world > 1:
+        dist.barrier()
+        dist.destroy_process_group()
+    return 0
 
-    checkpoint = None
-    if resumed:
-        checkpoint = _load(out, "a training checkpoint", "resume needs the file `ca2t train --out` "
-                           "wrote; leave out --resume to start afresh", keys=("format",))
-        if checkpoint.get("format") != CHECKPOINT_FORMAT:
-            raise InputError(f"{out} is not a training checkpoint; resume needs the file `ca2t train --out` wrote")
-        from ..config import Config
-        config = Config.from_dict(checkpoint["config"])
-    else:
-        init = init_weights(args.init) if getattr(args, "init", None) else None   # before any work
-        try:
-            config = preset(args.preset)
-        except KeyError as exc:
-            raise InputError(str(exc)) from exc
-        apply_overrides(config, args.set)
-    if config.batch_size // max(1, config.views_per_object) < 2:
-        raise InputError("batch_size must hold at least two view groups (batch norm); raise batch_size")
 
-    # Data: rank 0 builds the image cache first, the others then read it.
-    # Samples the split lists but samples/ lacks are named in a warning, not dropped silently.
-    train_ids, _ = present_samples(args.data, args.split, "train", "ca2t train")
-    val_ids, _ = present_samples(args.data, args.split, "val", "ca2t train")
+def _set_up(args, out, log_path, png_path, resumed, world, rank, device, main_process) -> _Run:
+    """Everything the epochs need (:func:`_config`, :func:`_datasets`, :func:`_model`), and the
+    log's first record (``config``, or ``resume``)."""
+    import torch
+
+    from ..data.dataset import ViewGroups
+    checkpoint, config, init = _config(args, out, resumed)
     progress = main_process and not args.no_progress
-    if world > 1 and not main_process:
-        dist.barrier()
-    t0 = time.perf_counter()
-    train_data = RenderedDataset(args.data, config, train_ids, args.cache_dir, progress)
-    val_data = RenderedDataset(args.data, config, val_ids, args.cache_dir, progress) if val_ids else None
-    if world > 1 and main_process:
-        dist.barrier()
-    data_s = time.perf_counter() - t0
-
-    torch.manual_seed(config.seed)
-    model = CA2TNet(config).to(device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
-    state = {"epoch": 0, "batch": 0, "step": 0, "time_used": 0.0}
-    if checkpoint is not None:
-        from .checkpoints import load_state
-        fix = "resume needs the file `ca2t train --out` wrote; leave out --resume to start afresh"
-        load_state(model, checkpoint["model"], out, "the model in the checkpoint", fix)
-        load_state(optimizer, checkpoint["optimizer"], out, "the optimizer state in the checkpoint", fix)
-        state.update(checkpoint["state"])
-        torch.set_rng_state(checkpoint["rng"]["torch"])
-        stats = checkpoint["baselines"]
-    else:
-        if getattr(args, "init", None):
-            fresh = warm_start(model, init)
-            if main_process:
-                print(f"warm start from {args.init}; {len(fresh)} tensors initialised fresh")
-        stats = baseline_statistics(train_data, config, seed=config.seed)
-        if main_process:
-            log_path.parent.mkdir(parents=True, exist_ok=True)
-            log_path.write_text("")
+    train_data, val_data, data_s = _datasets(args, config, world, main_process, progress)
+    model, optimizer, state, stats = _model(args, out, log_path, config, device, checkpoint, init, train_data,
+                                            main_process)
     net = model
     if world > 1:
         net = torch.nn.parallel.DistributedDataParallel(
@@ -397,142 +408,239 @@ def _train(args, out, log_path, png_path, resumed, world, rank, local_rank, devi
         print("config:", json.dumps(config.to_dict(), sort_keys=True))
 
     budget_s = args.time_budget * 60.0 if args.time_budget else None
-    total_epochs = args.epochs or (None if budget_s else config.epochs + config.final_epochs)
-    per = max(1, int(config.views_per_object))
-    groups_per_batch = max(2, config.batch_size // per)
-    groups = ViewGroups(train_data, seed=config.seed, train=True)
-    val_groups = ViewGroups(val_data, seed=config.seed, train=False) if val_data else None
+    run = _Run(args=args, out=out, log_path=log_path, png_path=png_path, world=world, rank=rank, device=device,
+               main_process=main_process, progress=progress, config=config, model=model, net=net,
+               optimizer=optimizer, state=state, stats=stats, train_data=train_data,
+               groups=ViewGroups(train_data, seed=config.seed, train=True), val_data=val_data,
+               val_groups=ViewGroups(val_data, seed=config.seed, train=False) if val_data else None,
+               log=log, budget_s=budget_s,
+               total_epochs=args.epochs or (None if budget_s else config.epochs + config.final_epochs),
+               groups_per_batch=max(2, config.batch_size // max(1, int(config.views_per_object))))
+    run.session_start = time.perf_counter()
+    run.time_before = state["time_used"]
+    run.last_ckpt = time.perf_counter()
+    return run
 
-    def fraction(epoch_pos: float, elapsed: float) -> float:
-        if budget_s:
-            return elapsed / budget_s
-        return epoch_pos / total_epochs
 
-    def save(reason: str):
-        if not main_process:
-            return
-        ck = {"format": CHECKPOINT_FORMAT, "config": config.to_dict(), "baselines": stats,
-              "model": model.state_dict(), "optimizer": optimizer.state_dict(), "state": dict(state),
-              "rng": {"torch": torch.get_rng_state()},
-              "trained": {"steps": state["step"], "epochs": state["epoch"] + state["batch"] / max(1, n_batches),
-                          "time_used_s": state["time_used"], "samples": len(train_data),
-                          "objects": len(train_data.objects), "data": str(args.data), "split": args.split,
-                          "device": str(device), "world_size": world}}
-        atomic_save(ck, out)
+def _config(args, out, resumed):
+    """(checkpoint, config, init): on ``--resume`` the checkpoint ``out`` and its config, else
+    None, the preset with ``--set`` applied and the ``--init`` tensors (None without), read
+    before any work so that a bad file fails at once."""
+    from ..config import preset
+    from ..errors import InputError
+    checkpoint = init = None
+    if resumed:
+        checkpoint = _load(out, "a training checkpoint", "resume needs the file `ca2t train --out` "
+                           "wrote; leave out --resume to start afresh", keys=("format",))
+        if checkpoint.get("format") != CHECKPOINT_FORMAT:
+            raise InputError(f"{out} is not a training checkpoint; resume needs the file `ca2t train --out` wrote")
+        from ..config import Config
+        config = Config.from_dict(checkpoint["config"])
+    else:
+        init = init_weights(args.init) if getattr(args, "init", None) else None
         try:
-            draw_loss_curve(log_path, png_path)
-        except (OSError, ValueError) as exc:  # a plot must never stop training
-            print(f"loss curve not drawn: {exc}", file=sys.stderr)
-        log.write(event="checkpoint", reason=reason, step=state["step"], time_used_s=round(state["time_used"], 1))
+            config = preset(args.preset)
+        except KeyError as exc:
+            raise InputError(str(exc)) from exc
+        apply_overrides(config, args.set)
+    if config.batch_size // max(1, config.views_per_object) < 2:
+        raise InputError("batch_size must hold at least two view groups (batch norm); raise batch_size")
+    return checkpoint, config, init
 
-    session_start = time.perf_counter()
-    time_before = state["time_used"]
-    last_ckpt = time.perf_counter()
+
+def _datasets(args, config, world, main_process, progress):
+    """(train RenderedDataset, val RenderedDataset or None, seconds they took to load)."""
+    import torch.distributed as dist
+
+    from ..data.dataset import RenderedDataset, present_samples
+
+    # Rank 0 builds the image cache first, the others then read it.
+    # Samples the split lists but samples/ lacks are named in a warning, not dropped silently.
+    train_ids, _ = present_samples(args.data, args.split, "train", "ca2t train")
+    val_ids, _ = present_samples(args.data, args.split, "val", "ca2t train")
+    if world > 1 and not main_process:
+        dist.barrier()
+    t0 = time.perf_counter()
+    train_data = RenderedDataset(args.data, config, train_ids, args.cache_dir, progress)
+    val_data = RenderedDataset(args.data, config, val_ids, args.cache_dir, progress) if val_ids else None
+    if world > 1 and main_process:
+        dist.barrier()
+    return train_data, val_data, time.perf_counter() - t0
+
+
+def _model(args, out, log_path, config, device, checkpoint, init, train_data, main_process):
+    """(model, optimizer, state, baseline statistics): restored from ``checkpoint`` on resume;
+    else fresh (warm-started from ``init`` with ``--init``), with the statistics of
+    ``train_data`` and an emptied log."""
+    import torch
+
+    from .baselines import baseline_statistics
+    from .network import CA2TNet
+    torch.manual_seed(config.seed)
+    model = CA2TNet(config).to(device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr)
+    state = {"epoch": 0, "batch": 0, "step": 0, "time_used": 0.0}
+    if checkpoint is not None:
+        from .checkpoints import load_state
+        fix = "resume needs the file `ca2t train --out` wrote; leave out --resume to start afresh"
+        load_state(model, checkpoint["model"], out, "the model in the checkpoint", fix)
+        load_state(optimizer, checkpoint["optimizer"], out, "the optimizer state in the checkpoint", fix)
+        state.update(checkpoint["state"])
+        torch.set_rng_state(checkpoint["rng"]["torch"])
+        return model, optimizer, state, checkpoint["baselines"]
+    if getattr(args, "init", None):
+        fresh = warm_start(model, init)
+        if main_process:
+            print(f"warm start from {args.init}; {len(fresh)} tensors initialised fresh")
+    stats = baseline_statistics(train_data, config, seed=config.seed)
+    if main_process:
+        log_path.parent.mkdir(parents=True, exist_ok=True)
+        log_path.write_text("")
+    return model, optimizer, state, stats
+
+
+def _fraction(run: _Run, epoch_pos: float, elapsed: float) -> float:
+    """How far training is (0..1, for :func:`lr_at`): of the time budget, else of the epochs."""
+    if run.budget_s:
+        return elapsed / run.budget_s
+    return epoch_pos / run.total_epochs
+
+
+def _epoch_batches(run: _Run, epoch: int) -> list:
+    """This process's batches of view-group indices for ``epoch`` (the same on every resume)."""
+    from torch.utils.data import DistributedSampler
+
+    from ..errors import InputError
+    run.groups.set_epoch(epoch)
+    sampler = DistributedSampler(run.groups, num_replicas=run.world, rank=run.rank, shuffle=True,
+                                 seed=run.config.seed, drop_last=True)
+    sampler.set_epoch(epoch)
+    order = list(sampler)
+    per = run.groups_per_batch
+    batches = [order[i:i + per] for i in range(0, len(order) - per + 1, per)]
+    if not batches:
+        raise InputError(f"too few training samples for one batch of {run.config.batch_size}; "
+                         "render more or use a smaller preset")
+    return batches
+
+
+def _train_one_epoch(run: _Run, epoch: int):
+    """Train ``epoch`` from ``run.state["batch"]`` on: step records every ``log_every`` steps,
+    periodic checkpoints. Returns (stop, totals): ``stop`` when the time budget or
+    ``--max-steps`` ran out (the same on every process), ``totals`` the epoch's loss sums, step
+    count and loader / model seconds."""
+    import torch
+    import torch.distributed as dist
+    from torch.utils.data import DataLoader
+    from tqdm import tqdm
+
+    from ..data.dataset import collate_groups
+    from ..errors import InputError
+    from .losses import ca2t_loss
+    args, config, state, device = run.args, run.config, run.state, run.device
+    batches = _epoch_batches(run, epoch)
+    run.n_batches = n_batches = len(batches)
+    loader = DataLoader(run.groups, batch_sampler=batches[state["batch"]:], collate_fn=collate_groups,
+                        num_workers=args.workers)
+    bar = tqdm(total=n_batches, initial=state["batch"], desc=f"epoch {epoch}", unit="batch",
+               disable=not run.progress, dynamic_ncols=True)
     stop = False
-    n_batches = 1
-    while not stop:
-        epoch = state["epoch"]
-        if total_epochs is not None and epoch >= total_epochs:
-            break
-        groups.set_epoch(epoch)
-        sampler = DistributedSampler(groups, num_replicas=world, rank=rank, shuffle=True,
-                                     seed=config.seed, drop_last=True)
-        sampler.set_epoch(epoch)
-        order = list(sampler)
-        batches = [order[i:i + groups_per_batch] for i in range(0, len(order) - groups_per_batch + 1, groups_per_batch)]
-        n_batches = len(batches)
-        if n_batches == 0:
-            raise InputError(f"too few training samples for one batch of {config.batch_size}; "
-                             "render more or use a smaller preset")
-        loader = DataLoader(groups, batch_sampler=batches[state["batch"]:], collate_fn=collate_groups,
-                            num_workers=args.workers)
-        bar = tqdm(total=n_batches, initial=state["batch"], desc=f"epoch {epoch}", unit="batch",
-                   disable=not progress, dynamic_ncols=True)
-        sums, count = {}, 0
-        loader_s = model_s = 0.0
-        window_samples, window_start = 0, time.perf_counter()
-        t_wait = time.perf_counter()
-        for batch in loader:
-            t_got = time.perf_counter()
-            elapsed = time_before + (t_got - session_start)
-            lr = lr_at(fraction(epoch + state["batch"] / n_batches, elapsed), config)
-            for g in optimizer.param_groups:
-                g["lr"] = lr
-            b = to_device(batch, device)
-            out_ = forward(net, b)
-            loss, parts = ca2t_loss(out_, b, config)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            if device.type == "cuda":
-                torch.cuda.synchronize(device)
-            t_done = time.perf_counter()
-            loader_s += t_got - t_wait
-            model_s += t_done - t_got
-            bsz = len(batch["index"])
-            window_samples += bsz * world
-            state["batch"] += 1
-            state["step"] += 1
-            state["time_used"] = time_before + (t_done - session_start)
-            for k, v in parts.items():
-                sums[k] = sums.get(k, 0.0) + v
-            count += 1
-            bar.update(1)
-            if not math.isfinite(parts["total"]):
-                raise InputError(f"training diverged at step {state['step']} (loss {parts['total']}); "
-                                 "lower lr with --set lr=... or check the dataset")
-            if state["step"] % config.log_every == 0:
-                rate = window_samples / max(t_done - window_start, 1e-9)
-                share = loader_s / max(loader_s + model_s, 1e-9)
-                bar.set_postfix(loss=f"{parts['total']:.3f}", seg=f"{parts['seg']:.3f}", lr=lr,
-                                sps=f"{rate:.1f}", loader=f"{100 * share:.0f}%")
-                log.write(event="step", step=state["step"], epoch=epoch, lr=lr, loss=parts,
+    sums, count = {}, 0
+    loader_s = model_s = 0.0
+    window_samples, window_start = 0, time.perf_counter()
+    t_wait = time.perf_counter()
+    for batch in loader:
+        t_got = time.perf_counter()
+        elapsed = run.time_before + (t_got - run.session_start)
+        lr = lr_at(_fraction(run, epoch + state["batch"] / n_batches, elapsed), config)
+        for g in run.optimizer.param_groups:
+            g["lr"] = lr
+        b = to_device(batch, device)
+        loss, parts = ca2t_loss(forward(run.net, b), b, config)
+        run.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        run.optimizer.step()
+        if device.type == "cuda":
+            torch.cuda.synchronize(device)
+        t_done = time.perf_counter()
+        loader_s += t_got - t_wait
+        model_s += t_done - t_got
+        window_samples += len(batch["index"]) * run.world
+        state["batch"] += 1
+        state["step"] += 1
+        state["time_used"] = run.time_before + (t_done - run.session_start)
+        for k, v in parts.items():
+            sums[k] = sums.get(k, 0.0) + v
+        count += 1
+        bar.update(1)
+        if not math.isfinite(parts["total"]):
+            raise InputError(f"training diverged at step {state['step']} (loss {parts['total']}); "
+                             "lower lr with --set lr=... or check the dataset")
+        if state["step"] % config.log_every == 0:
+            rate = window_samples / max(t_done - window_start, 1e-9)
+            share = loader_s / max(loader_s + model_s, 1e-9)
+            bar.set_postfix(loss=f"{parts['total']:.3f}", seg=f"{parts['seg']:.3f}", lr=lr,
+                            sps=f"{rate:.1f}", loader=f"{100 * share:.0f}%")
+            run.log.write(event="step", step=state["step"], epoch=epoch, lr=lr, loss=parts,
                           samples_per_s=round(rate, 2), loader_s=round(loader_s, 3),
                           model_s=round(model_s, 3), time_used_s=round(state["time_used"], 1))
-                window_samples, window_start = 0, time.perf_counter()
-            # Stop and checkpoint decisions must agree across processes.
-            flags = torch.tensor([float(budget_s is not None and state["time_used"] >= budget_s),
-                                  float(args.max_steps is not None and state["step"] >= args.max_steps),
-                                  float(time.perf_counter() - last_ckpt >= config.checkpoint_minutes * 60)])
-            if world > 1:
-                dist.all_reduce(flags, op=dist.ReduceOp.MAX)
-            if flags[0] or flags[1]:
-                stop = True
-                break
-            if flags[2]:
-                save("periodic")
-                last_ckpt = time.perf_counter()
-            t_wait = time.perf_counter()
-        bar.close()
-        if not stop or state["batch"] >= n_batches:
-            state["epoch"] += 1
-            state["batch"] = 0
-        record = {"event": "epoch", "epoch": epoch, "steps": state["step"],
-                  "train_loss": {k: v / max(count, 1) for k, v in sums.items()},
-                  "loader_s": round(loader_s, 2), "model_s": round(model_s, 2),
-                  "loader_share": round(loader_s / max(loader_s + model_s, 1e-9), 4),
-                  "time_used_s": round(state["time_used"], 1)}
-        if val_groups is not None and main_process and count:
-            record["val"] = validate(model, val_groups, config, device, config.val_max_samples)
-        if main_process and count:
-            log.write(**record)
-            v = record.get("val", {})
-            print(f"epoch {epoch}: loss {record['train_loss'].get('total', float('nan')):.4f}, "
-                  f"loader {record['loader_s']:.1f}s vs model {record['model_s']:.1f}s"
-                  + (f"; val pose@30 {v['pose_acc30']:.3f} type {v['type_acc']:.3f} "
-                     f"axis {v['axis_err_deg']:.1f} deg seg(point) {v['seg_point_acc']:.3f}" if v else ""))
-        if world > 1:
-            dist.barrier()
-        save("epoch" if not stop else "stop")
-        last_ckpt = time.perf_counter()
-    if main_process:
-        save("end")
-        if args.export_fp16:
-            size = export_weights(out, args.export_fp16)
-            print(f"fp16 weights: {args.export_fp16} ({size / 1e6:.1f} MB)")
-        print(f"checkpoint: {out} (step {state['step']}, {state['time_used'] / 60:.1f} min); "
-              f"log: {log_path}; loss curve: {png_path}")
-    if world > 1:
-        dist.barrier()
-        dist.destroy_process_group()
-    return 0
+            window_samples, window_start = 0, time.perf_counter()
+        # Stop and checkpoint decisions must agree across processes.
+        flags = torch.tensor([float(run.budget_s is not None and state["time_used"] >= run.budget_s),
+                              float(args.max_steps is not None and state["step"] >= args.max_steps),
+                              float(time.perf_counter() - run.last_ckpt >= config.checkpoint_minutes * 60)])
+        if run.world > 1:
+            dist.all_reduce(flags, op=dist.ReduceOp.MAX)
+        if flags[0] or flags[1]:
+            stop = True
+            break
+        if flags[2]:
+            _save(run, "periodic")
+            run.last_ckpt = time.perf_counter()
+        t_wait = time.perf_counter()
+    bar.close()
+    if not stop or state["batch"] >= n_batches:
+        state["epoch"] += 1
+        state["batch"] = 0
+    return stop, {"sums": sums, "count": count, "loader_s": loader_s, "model_s": model_s}
+
+
+def _epoch_record(run: _Run, epoch: int, totals: dict) -> dict:
+    """The log's ``epoch`` record of :func:`_train_one_epoch`'s ``totals`` (without ``val``)."""
+    loader_s, model_s = totals["loader_s"], totals["model_s"]
+    return {"event": "epoch", "epoch": epoch, "steps": run.state["step"],
+            "train_loss": {k: v / max(totals["count"], 1) for k, v in totals["sums"].items()},
+            "loader_s": round(loader_s, 2), "model_s": round(model_s, 2),
+            "loader_share": round(loader_s / max(loader_s + model_s, 1e-9), 4),
+            "time_used_s": round(run.state["time_used"], 1)}
+
+
+def _log_epoch(run: _Run, record: dict) -> None:
+    """Write the epoch ``record`` to the log and its one-line summary to stdout."""
+    run.log.write(**record)
+    v = record.get("val", {})
+    print(f"epoch {record['epoch']}: loss {record['train_loss'].get('total', float('nan')):.4f}, "
+          f"loader {record['loader_s']:.1f}s vs model {record['model_s']:.1f}s"
+          + (f"; val pose@30 {v['pose_acc30']:.3f} type {v['type_acc']:.3f} "
+             f"axis {v['axis_err_deg']:.1f} deg seg(point) {v['seg_point_acc']:.3f}" if v else ""))
+
+
+def _save(run: _Run, reason: str) -> None:
+    """The checkpoint (rank 0, atomically), the loss curve and the log's ``checkpoint`` record."""
+    import torch
+    if not run.main_process:
+        return
+    state, train_data = run.state, run.train_data
+    ck = {"format": CHECKPOINT_FORMAT, "config": run.config.to_dict(), "baselines": run.stats,
+          "model": run.model.state_dict(), "optimizer": run.optimizer.state_dict(), "state": dict(state),
+          "rng": {"torch": torch.get_rng_state()},
+          "trained": {"steps": state["step"], "epochs": state["epoch"] + state["batch"] / max(1, run.n_batches),
+                      "time_used_s": state["time_used"], "samples": len(train_data),
+                      "objects": len(train_data.objects), "data": str(run.args.data), "split": run.args.split,
+                      "device": str(run.device), "world_size": run.world}}
+    atomic_save(ck, run.out)
+    try:
+        draw_loss_curve(run.log_path, run.png_path)
+    except (OSError, ValueError) as exc:  # a plot must never stop training
+        print(f"loss curve not drawn: {exc}", file=sys.stderr)
+    run.log.write(event="checkpoint", reason=reason, step=state["step"], time_used_s=round(state["time_used"], 1))
