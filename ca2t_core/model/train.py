@@ -349,6 +349,8 @@ class _Run:
 
 
 def _train(args, out, log_path, png_path, resumed, world, rank, local_rank, device, main_process) -> int:
+    """Set up, then per epoch: train it, validate (rank 0), log its record, checkpoint; stop at
+    the last epoch, the time budget or ``--max-steps``; a last checkpoint and ``--export-fp16``."""
     import torch.distributed as dist
 
     run = _set_up(args, out, log_path, png_path, resumed, world, rank, device, main_process)
