@@ -108,7 +108,8 @@ def _outline(on: np.ndarray, width: int) -> np.ndarray:
 
 
 def draw_overlay(photo: np.ndarray, part=None, object_mask=None, threshold: float = THRESHOLD,
-                 tint=PART_TINT, alpha: float = TINT_ALPHA, outline=OUTLINE, outline_width: int | None = None) -> np.ndarray:
+                 tint=PART_TINT, alpha: float = TINT_ALPHA, outline=OUTLINE,
+                 outline_width: int | None = None) -> np.ndarray:
     """(H, W, 3) uint8: ``photo`` (H, W, 3) uint8 with every pixel where ``part`` (H, W) is at
     least ``threshold`` blended towards ``tint`` (``alpha`` of it) and the edge of
     ``object_mask`` (H, W) drawn in ``outline``, ``outline_width`` pixels wide (default
