@@ -10,7 +10,7 @@ import pytest
 from ca2t_core.formats.image_io import load_image
 from ca2t_core.geometry.camera import CameraPose
 from ca2t_core.geometry.motion import PRISMATIC, REVOLUTE, MotionParams
-from ca2t_core.model.critic import DEFAULT_CRITIC_WEIGHTS, Critic
+from ca2t_core.model.critic import DEFAULT_CRITIC_WEIGHTS, PHOTO_CRITIC_WEIGHTS, Critic
 from ca2t_core.model.metrics import line_distance
 from ca2t_core.refinement.hypothesis_view import VIEW_CHANNELS, draw_hypothesis, object_window, photo_view
 from ca2t_core.refinement.joint_candidates import joint_candidates
@@ -50,9 +50,12 @@ def best_over_magnitudes(critic, photo, pts, moving, joint, pose, values):
 
 def test_the_shipped_critic_ranks_the_true_joint_of_a_rendered_sample_first():
     assert DEFAULT_CRITIC_WEIGHTS.is_file(), "the joint critic's weights are not installed"
+    from ca2t_core.model.part_mask import PartMaskEstimator
     critic = Critic.load()
+    assert critic.config.mask_channels == ("moving", "vacated")     # it reads the estimator's maps too
+    critic.estimator = PartMaskEstimator.load()
     image, pts, door, truth, pose = example_scene()
-    photo = photo_view(image, window=object_window(pts, pose))
+    photo = critic.photo(image, pts, door.astype(np.int64), pose, object_window(pts, pose))
     true_score = best_over_magnitudes(critic, photo, pts, door, truth, pose, [truth.magnitude])
     cands = [c.motion for c in joint_candidates(pts[door], pts[~door])]
     # the hinge on the door's other vertical edge, turned either way, at any opening
@@ -179,7 +182,7 @@ def test_a_critic_widened_for_mask_channels_scores_as_before_until_trained():
 
     from ca2t_core.model.critic import _build, critic_photo, widened_state
     from ca2t_core.model.part_mask import estimator_inputs
-    shipped = Critic.load()
+    shipped = Critic.load(PHOTO_CRITIC_WEIGHTS)
     wide_config = dataclasses.replace(shipped.config, mask_channels=("moving", "vacated"))
     model = _build(wide_config)
     model.load_state_dict(widened_state(shipped.model.state_dict(), shipped.config, wide_config))
@@ -216,11 +219,11 @@ def test_train_critic_with_mask_channels_starts_from_a_critic_and_resumes_only_w
     out = tmp_path / "critic.pt"
     base = ["train-critic", "--data", str(data), "--out", str(out), "--no-progress", "--threads", "1"]
     args = base + ["--mask-estimator", str(masks), "--mask-channels", "moving", "vacated"]
-    assert main(args + ["--max-steps", "2", "--init", str(DEFAULT_CRITIC_WEIGHTS), "--lr", "0.0003"]) == 0
+    assert main(args + ["--max-steps", "2", "--init", str(PHOTO_CRITIC_WEIGHTS), "--lr", "0.0003"]) == 0
     ck = torch.load(out, map_location="cpu", weights_only=False)
     assert ck["config"]["mask_channels"] == ["moving", "vacated"]
     assert ck["model"]["features.0.weight"].shape[1] == 3 + 2 + 4
-    shipped = Critic.load()
+    shipped = Critic.load(PHOTO_CRITIC_WEIGHTS)
     w, w0 = ck["model"]["features.0.weight"], shipped.model.state_dict()["features.0.weight"]
     assert torch.allclose(w[:, :3], w0[:, :3], atol=0.02) and torch.allclose(w[:, 5:], w0[:, 3:], atol=0.02)
     log = [json.loads(line) for line in (tmp_path / "critic.log.jsonl").read_text().splitlines()]
@@ -229,3 +232,19 @@ def test_train_critic_with_mask_channels_starts_from_a_critic_and_resumes_only_w
     assert torch.load(out, map_location="cpu", weights_only=False)["state"]["step"] == 2
     assert main(args + ["--max-steps", "3", "--resume"]) == 0
     assert main(base + ["--mask-channels", "moving"]) == 1          # channels without an estimator
+
+
+def test_the_predictor_pairs_the_shipped_critic_with_the_estimator_and_falls_back_without_it():
+    """The shipped critic reads the shipped estimator's maps; with the estimator off the default
+    is the shipped critic that reads the photo alone, and a critic named by path that needs an
+    estimator gets none and says so when it is used."""
+    from ca2t_core.errors import WeightsError
+    from ca2t_core.model.predictor import Predictor
+    paired = Predictor()
+    assert paired.critic.config.mask_channels and paired.critic.estimator is paired.mask_estimator is not None
+    alone = Predictor(mask_estimator=False)
+    assert alone.critic.config.mask_channels == () and alone.critic.path == PHOTO_CRITIC_WEIGHTS
+    named = Predictor(critic=DEFAULT_CRITIC_WEIGHTS, mask_estimator=False)
+    image, pts, door, truth, pose = example_scene()
+    with pytest.raises(WeightsError, match="estimator"):
+        named.critic.photo(image, pts, door.astype(np.int64), pose, object_window(pts, pose))
