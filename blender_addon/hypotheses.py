@@ -31,6 +31,19 @@ def stored(body) -> tuple:
     return hyps, int(d.get("active_hypothesis", 0)) if hyps else 0
 
 
+def confidence_text(body):
+    """What the Hypotheses panel says of the first answer's chance of being right, from the
+    stored prediction's ``confidence``: "Answer 1: 72%, likely right" or "Answer 1: 31%, check
+    the next hypotheses"; None without one (no calibration, Refine off, an older result)."""
+    from ca2t_core.formats.prediction_json import confidence_of
+    from ca2t_core.refinement.confidence import confidence_words
+    try:
+        p = confidence_of(json.loads(body.ca2t.prediction_json or "{}"))
+    except (TypeError, ValueError):
+        return None
+    return None if p is None else f"Answer 1: {100 * p:.0f}%, {confidence_words(p)}"
+
+
 # ---- what a row says: which part moves and how, and the score that ranks it --------------------
 
 

@@ -128,6 +128,9 @@ class VIEW3D_PT_ca2t_hypotheses(_ResultPanel, bpy.types.Panel):
         if not hyps:
             col.label(text="None kept (Refine was off)")
             return
+        confidence = hypotheses.confidence_text(body)
+        if confidence:
+            col.label(text=confidence, icon="CHECKMARK" if "likely right" in confidence else "INFO")
         ok = set(hypotheses.usable(body))
         for number, i in enumerate(hypotheses.ranked(hyps), 1):
             h = hyps[i]

@@ -26,6 +26,7 @@ COMMANDS = {
     "train-critic": ("ca2t_core.model.critic_train", "train the joint critic that checks hypotheses against the photo"),
     "train-mask": ("ca2t_core.model.part_mask_train", "train the moving-part mask estimator that reads the photo"),
     "evaluate": ("ca2t_core.model.evaluate", "evaluate CA2T-Net, RandMot and FreqMot (Table 2)"),
+    "calibrate": ("ca2t_core.model.calibrate", "fit the answers' confidence on `ca2t evaluate --per-sample` lines"),
     "transfer": ("ca2t_headless.transfer", "mesh + photo in, animated glTF out (headless add-on path)"),
     "demo": ("ca2t_headless.demo", "run the main job on the bundled example"),
 }

@@ -268,3 +268,20 @@ def test_motion_words_as_the_photo_shows_the_part(kind, axis, origin, words):
     assert hypotheses.motion_words(points, motion, camera) == words
     assert hypotheses.part_words([1], ["", "Door"]) == "Door (part 2)"
     assert hypotheses.part_words([2]) == "Part 3" and hypotheses.part_words([0, 2]) == "Parts 1, 3"
+
+
+def test_the_panel_says_how_likely_the_first_answer_is_right():
+    """The Hypotheses panel's line of the stored ``confidence``: likely right from 0.5 on, else
+    check the next hypotheses; nothing for a result without one (no calibration, Refine off, a
+    result stored before the key)."""
+    from types import SimpleNamespace
+
+    from blender_addon import hypotheses
+
+    def body(d):
+        return SimpleNamespace(ca2t=SimpleNamespace(prediction_json=json.dumps(d)))
+    assert hypotheses.confidence_text(body({"confidence": 0.72})) == "Answer 1: 72%, likely right"
+    assert hypotheses.confidence_text(body({"confidence": 0.31})) == "Answer 1: 31%, check the next hypotheses"
+    assert hypotheses.confidence_text(body({"confidence": None})) is None
+    assert hypotheses.confidence_text(body({"format": "ca2t-prediction/1", "hypotheses": []})) is None
+    assert hypotheses.confidence_text(SimpleNamespace(ca2t=SimpleNamespace(prediction_json=""))) is None

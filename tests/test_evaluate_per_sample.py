@@ -213,3 +213,68 @@ def test_the_cli_takes_the_photo_oracles(trained, tmp_path):
     table = json.loads(out.read_text())
     assert table["settings"]["oracle"] == ["box", "object"] and table["ca2t"]["n"] == 2
     assert 0.0 <= table["ca2t"]["part_mask_iou"] <= 1.0
+
+
+def test_per_sample_lines_carry_the_confidence_features_and_evaluate_reports_the_calibration(
+        trained, tmp_path, monkeypatch, capsys):
+    """Each line has the first answer's confidence features (what `ca2t calibrate` fits on) and,
+    with a calibration given, its confidence; the table's calibration error and Brier score are
+    those of the lines' confidences against success@1."""
+    from ca2t_core.cli import main
+    from ca2t_core.refinement import confidence as cf
+    data_dir, ck = trained
+    truths = _truths(data_dir)
+    calls = []
+
+    def answers(self, image, pp, *args, **kw):
+        k = len(calls)
+        calls.append(k)
+        _sid, moving, gt = truths[k]
+        given, _reason, _rank = _built_to_fail(k, moving, gt)
+        given = given + [(moving, gt)]
+        hyps = [Hypothesis(np.asarray(m, bool).copy(), motion, self.pose_of(pp.angles), 5.0 - j - 0.3 * k,
+                           render_score=0.9 - 0.1 * j, prior=0.2 * j) for j, (m, motion) in enumerate(given)]
+        for j, h in enumerate(hyps):
+            h.extra["critic"] = 3.0 - j + 0.5 * (k % 3)
+        return pp, hyps[0].moving_parts.copy(), hyps
+
+    monkeypatch.setattr(Predictor, "refine_points", answers)
+    cal = cf.Calibrator(("critic_score", "score_margin", "same_parts"), (3.0, 1.0, 0.5), (1.0, 0.5, 0.5),
+                        (0.8, -0.4, 1.1), -0.3)
+    cal_file = tmp_path / "confidence.json"
+    cal_file.write_text(json.dumps(cal.to_dict()))
+    lines_file, table_file = tmp_path / "s.jsonl", tmp_path / "t.json"
+    assert main(["evaluate", "--data", str(data_dir), "--checkpoint", str(ck), "--split", "all", "--json",
+                 str(table_file), "--per-sample", str(lines_file), "--no-progress", "--threads", "1",
+                 "--confidence", str(cal_file)]) == 0
+    printed = capsys.readouterr().out
+    lines = [json.loads(line) for line in lines_file.read_text().splitlines()]
+    assert len(lines) == len(truths)
+    for k, line in enumerate(lines):
+        f = line["confidence_features"]
+        assert tuple(f) == cf.FEATURES
+        assert f["critic_score"] == pytest.approx(3.0 + 0.5 * (k % 3)) and f["mask_score"] == pytest.approx(0.9)
+        assert f["score_margin"] == pytest.approx(1.0) and f["critic_margin"] == pytest.approx(1.0)
+        assert line["confidence"] == pytest.approx(cal.probability(f), abs=1e-4)
+    p = [line["confidence"] for line in lines]
+    y = [float(line["first_success"] == 1) for line in lines]
+    assert len(set(y)) == 2, "right and wrong answers both"
+    table = json.loads(table_file.read_text())
+    row = table["ca2t"]
+    assert row["confidence_ece"] == pytest.approx(cf.expected_calibration_error(p, y), abs=1e-3)
+    assert row["confidence_brier"] == pytest.approx(cf.brier_score(p, y), abs=1e-3)
+    assert row["confidence_report"]["n"] == len(lines)
+    assert sum(w["n"] for w in row["confidence_report"]["words"].values()) == len(lines)
+    assert table["settings"]["confidence"] == str(cal_file)
+    assert f"ECE {row['confidence_ece']:.3f}" in printed and "'likely right'" in printed
+    # without a calibration (none asked, or a checkpoint other than the shipped one): the
+    # features still, no confidence, no calibration figures
+    for extra in (["--confidence", "none"], []):
+        calls.clear()
+        assert main(["evaluate", "--data", str(data_dir), "--checkpoint", str(ck), "--split", "all", "--json",
+                     str(table_file), "--per-sample", str(lines_file), "--no-progress", "--threads", "1"] + extra) == 0
+        lines = [json.loads(line) for line in lines_file.read_text().splitlines()]
+        assert all(line["confidence"] is None and line["confidence_features"] for line in lines)
+        row = json.loads(table_file.read_text())["ca2t"]
+        assert row["confidence_ece"] is None and row["confidence_brier"] is None
+    assert "ECE" not in capsys.readouterr().out

@@ -2,7 +2,8 @@
 returns, what the add-on stores on an object and what ``ca2t transfer --json`` writes are the
 same dict, marked with its ``format``; a stored prediction from before the field is still read,
 one of another kind or a newer version is refused with the reason. The refinement settings a
-prediction ran with travel in it (``refine_settings``) and read back to the same settings."""
+prediction ran with travel in it (``refine_settings``) and read back to the same settings, and
+so does the answer's ``confidence`` (null without one; absent in older files, read as none)."""
 import json
 
 import numpy as np
@@ -19,14 +20,14 @@ from ca2t_core.refinement.refine import DEFAULT_SETTINGS, RefineSettings
 from ca2t_core.refinement.snap import SnapSettings
 
 
-def prediction(refine_settings=DEFAULT_SETTINGS) -> Prediction:
+def prediction(refine_settings=DEFAULT_SETTINGS, confidence=None) -> Prediction:
     """Three candidate parts over 7 faces, the middle one moving."""
     motion = MotionParams(REVOLUTE, [0, 0, 1], [0.1, -0.2, 0.0], 1.2)
     return Prediction(pose=CameraPose(20.0, 10.0, 0.0, 40.0, 2.0), motion=motion, motion_normalized=motion,
                       normalization=Normalization((0.0, 0.0, 0.0), 1.0),
                       part_probabilities=np.array([0.1, 0.9, 0.4]), part_movable_share=np.array([0.0, 1.0, 0.3]),
                       moving_parts=np.array([False, True, False]), face_parts=np.array([0, 0, 1, 2, 1, 0, 2]),
-                      refine_settings=refine_settings)
+                      refine_settings=refine_settings, confidence=confidence)
 
 
 def test_the_predictors_dict_is_marked_with_its_format_and_its_settings():
@@ -49,10 +50,21 @@ def test_stored_text_unpacks_to_the_same_dict_as_the_file_holds():
 
 def test_a_prediction_stored_before_the_format_field_is_still_read():
     d = json.loads(json.dumps(prediction().to_dict()))
-    del d["format"], d["refine_settings"]
+    del d["format"], d["refine_settings"], d["confidence"]
     old = pj.unpack(pj.pack(d))
     assert [p["faces"] for p in old["parts"]] == [[0, 1, 5], [2, 4], [3, 6]]
     assert "format" not in old
+    assert pj.confidence_of(old) is None, "a file from before the confidence reads as none"
+
+
+@pytest.mark.parametrize("confidence", [0.734, 0.0, None])
+def test_the_confidence_travels_through_the_file_and_the_stored_text(confidence):
+    d = json.loads(pj.dumps(prediction(confidence=confidence).to_dict()))
+    assert "confidence" in d and d["confidence"] == confidence
+    assert pj.confidence_of(pj.check(d)) == confidence
+    assert pj.confidence_of(pj.unpack(pj.pack(d))) == confidence
+    stored = pj.packed(prediction(confidence=confidence), np.array([0, 0, 1, 2, 1, 0, 2]), np.zeros(3, bool))
+    assert pj.confidence_of(pj.unpack(stored)) == confidence
 
 
 @pytest.mark.parametrize("fmt, reason", [("ca2t-prediction/2", "newer than this version reads"),

@@ -201,3 +201,25 @@ def test_bad_input_raises_input_errors(weights, image, tmp_path):
         p.predict(str(tmp_path / "bad.png"), v, f)
     with pytest.raises(InputError, match="non-finite"):
         p.predict(image, np.full_like(v, np.nan), f)
+
+
+def test_the_answer_carries_the_confidence_of_the_calibration_given(weights, image, tmp_path):
+    """``Prediction.confidence`` is the calibration's probability of the first answer's features
+    (no ground truth involved), in [0, 1], and the prediction JSON carries it; none without a
+    calibration (the shipped one belongs to the shipped network) or with refinement off."""
+    from ca2t_core.refinement.confidence import FEATURES, Calibrator
+    cal = Calibrator(("type_probability", "same_parts", "prior"), (0.5, 0.5, 1.0), (0.2, 0.5, 1.0),
+                     (1.0, 0.5, -0.7), 0.1)
+    path = tmp_path / "confidence.json"
+    path.write_text(json.dumps(cal.to_dict()))
+    v, f = cabinet()
+    pred = Predictor(weights, critic=False, confidence=path).predict(image, v, f)
+    assert tuple(pred.confidence_features) == FEATURES
+    assert 0.0 <= pred.confidence <= 1.0
+    assert pred.confidence == pytest.approx(cal.probability(pred.confidence_features))
+    assert json.loads(json.dumps(pred.to_dict()))["confidence"] == pytest.approx(pred.confidence)
+    assert Predictor(weights, critic=False).predict(image, v, f).confidence is None
+    raw = Predictor(weights, critic=False, confidence=path, refine="raw").predict(image, v, f)
+    assert raw.confidence is None and raw.to_dict()["confidence"] is None
+    with pytest.raises(WeightsError, match="no confidence calibration"):
+        Predictor(weights, critic=False, confidence=tmp_path / "none.json").predict(image, v, f)

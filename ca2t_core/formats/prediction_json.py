@@ -12,7 +12,10 @@ The layout (docs/conventions.md, "The prediction JSON"): ``format`` (:data:`FORM
 ``motion_normalized`` (the same in the normalized object frame), ``pose`` (camera, degrees),
 ``parts`` [{``faces``, ``probability``, ``movable_share``, ``moving``[, ``split``]}],
 ``normalization`` (``center``, ``scale``), ``hypotheses`` (ranked, best first; absent
-unrefined) and ``refine_settings`` (every tuning value refinement ran with, null unrefined).
+unrefined), ``refine_settings`` (every tuning value refinement ran with, null unrefined) and
+``confidence`` (the chance that the first hypothesis is right, ``refinement.confidence``; null
+without a calibration or unrefined; a file written before the key reads as null:
+:func:`confidence_of`).
 
 A dict without ``format`` was written before the field existed (a .blend saved by an earlier
 version, an older ``--json``): its fields are the same, so it is read as it is. A ``format`` of
@@ -29,7 +32,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FORMAT", "FORMAT_NAME", "FORMAT_VERSION", "check", "dumps", "encode", "pack", "packed", "unpack"]
+__all__ = ["FORMAT", "FORMAT_NAME", "FORMAT_VERSION", "check", "confidence_of", "dumps", "encode", "pack", "packed",
+           "unpack"]
 
 FORMAT_NAME = "ca2t-prediction"
 FORMAT_VERSION = 1
@@ -54,7 +58,16 @@ def encode(prediction, faces: bool = True) -> dict:
         out["hypotheses"] = [h.to_dict() for h in prediction.hypotheses]
     settings = getattr(prediction, "refine_settings", None)
     out["refine_settings"] = None if settings is None else settings.to_dict()
+    confidence = getattr(prediction, "confidence", None)
+    out["confidence"] = None if confidence is None else float(confidence)
     return out
+
+
+def confidence_of(d: dict):
+    """The prediction's ``confidence`` (float in [0, 1]) or None: null, or a prediction written
+    before the key (an older ``--json``, a .blend saved by an earlier version)."""
+    value = d.get("confidence") if isinstance(d, dict) else None
+    return None if value is None else float(value)
 
 
 def check(d) -> dict:

@@ -26,8 +26,17 @@ Predictor's: snap + render-and-compare) runs per sample after it.
 first answer's axis error (degrees) and hinge-line distance (null unless both are revolute), its
 camera's rotation error (degrees), whether its moving parts are right, the rank (1-10) of the
 first successful hypothesis or null, the first answer's failure reason (``metrics.failure_reason``: "part",
-"type", "axis", "hinge_line" or null) and the IoU of the model's moving-part mask with the label
-mask (null without one). Written once at the end, under a temporary name renamed into place.
+"type", "axis", "hinge_line" or null), the IoU of the model's moving-part mask with the label
+mask (null without one), the first answer's ``confidence_features``
+(``refinement.confidence.FEATURES``, what ``ca2t calibrate`` fits on; null with the network
+alone) and its ``confidence`` (null without a calibration). Written once at the end, under a
+temporary name renamed into place.
+
+The confidence (``--confidence PATH|none``, default the shipped calibration where installed):
+with one, the ``ca2t`` row has ``confidence_ece`` (expected calibration error, 10 equal-width
+bins) and ``confidence_brier`` of the answers' confidence against success@1, and
+``confidence_report`` (those, the reliability bins and how success@1 splits between the
+answers the panel calls "likely right" and "check the next hypotheses"); all null without.
 
 The oracle rungs (``--oracle``, repeatable) give refinement, or the photo, a true input: the
 camera, the label masks, the moving parts; ``box``: the photo greyed outside the object's box
@@ -69,7 +78,7 @@ ORACLES = ("camera", "masks", "part", "box", "object")
 SUCCESS_KEYS = ("success", "success_top3", "success_top10", "candidate_recall")
 # The keys of docs/conventions.md (the stable form other tools read).
 PER_SAMPLE_KEYS = ("id", "object", "link", "gt_type", "pred_type", "axis_deg", "origin_line", "rot_err",
-                   "part_right", "first_success", "failure", "part_mask_iou")
+                   "part_right", "first_success", "failure", "part_mask_iou", "confidence_features", "confidence")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -116,6 +125,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--critic", default=None, metavar="PATH|none",
                    help="joint-critic weights that rank the hypotheses (default: the shipped ones; "
                    "none: the mask score ranks, as before the critic)")
+    p.add_argument("--confidence", default=None, metavar="PATH|none",
+                   help="confidence calibration of the answers (`ca2t calibrate`; default: the shipped "
+                   "ca2t_core/weights/confidence.json where installed; none: no confidence)")
     p.add_argument("--threads", type=int, default=None,
                    help="torch CPU threads (default: the cores, at most 4)")
 
@@ -127,7 +139,8 @@ def run(args) -> int:
     plan = OutputPlan({"--data": args.data, "--checkpoint": args.checkpoint,
                        "--critic": None if (args.critic or "").lower() == "none" else args.critic,
                        "--mask-estimator": None if (args.mask_estimator or "").lower() == "none"
-                       else args.mask_estimator, "--refine-settings": args.refine_settings},
+                       else args.mask_estimator, "--refine-settings": args.refine_settings,
+                       "--confidence": None if (args.confidence or "").lower() == "none" else args.confidence},
                       reads, protected)
     with plan:
         json_tmp = plan.file("--json", args.json)
@@ -155,8 +168,9 @@ def _run(args, json_tmp, grid_tmp, per_sample_tmp=None) -> int:
             settings = RefineSettings.from_dict(json.loads(Path(args.refine_settings).read_text()))
         except (OSError, ValueError, TypeError) as exc:
             raise InputError(f"--refine-settings {args.refine_settings}: not refinement settings ({exc})") from None
+    confidence = False if (args.confidence or "").lower() == "none" else args.confidence
     predictor = Predictor(args.checkpoint, device=args.device, critic=critic, mask_estimator=estimator,
-                          refine_settings=settings)
+                          refine_settings=settings, confidence=confidence)
     if args.max_samples and len(ids) > args.max_samples:
         ids = [ids[int(i)] for i in np.linspace(0, len(ids) - 1, args.max_samples).round().astype(int)]
     # Images go through the Predictor's own loading (the path a user's photo takes): no cache.
@@ -181,6 +195,8 @@ def _run(args, json_tmp, grid_tmp, per_sample_tmp=None) -> int:
                          "critic": None if mode != "full" or predictor.critic is None else str(predictor.critic.path),
                          "mask_estimator": None if mode != "full" or predictor.mask_estimator is None
                          else str(predictor.mask_estimator.path),
+                         "confidence": None if mode == "raw" or predictor.calibrator is None
+                         else predictor.calibrator.path,
                          "missing_samples": len(missing), "seconds": round(seconds, 2),
                          "samples_per_s": round(len(data) / max(seconds, 1e-9), 2),
                          "threads": torch.get_num_threads(),
@@ -196,6 +212,9 @@ def _run(args, json_tmp, grid_tmp, per_sample_tmp=None) -> int:
     print("success@1 / @3 / @10: " + " / ".join(f"{100 * row[k]:.1f}%" for k in SUCCESS_KEYS[:3])
           + f"; candidate recall {100 * row['candidate_recall']:.1f}%"
           + "".join(f"; {m} success {100 * table[m]['success']:.1f}%" for m in METHODS[1:]))
+    if row.get("confidence_ece") is not None:
+        from ..refinement.confidence import format_report
+        print(f"{format_report(row['confidence_report'])}\n  (calibration: {table['settings']['confidence']})")
     if args.grid:
         draw_grid(qualitative, grid_tmp)
         print(f"qualitative grid: {args.grid}")
@@ -254,6 +273,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     parts_right = {m: [] for m in METHODS}
     successes = {m: [] for m in METHODS}       # per sample: success of the first 1, 3, 10 answers
     recall = []
+    confidences = []                          # (confidence, success@1) of the answers that have one
     mask_ious = {"object": [], "part": []}   # the model's 2D heads against the label masks
     keep_at = set(np.linspace(0, len(data) - 1, keep).round().astype(int).tolist()) if keep else set()
     qualitative = []
@@ -295,7 +315,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
             part_iou = None
             if pp.object_mask is not None and labels is not None and not grey:
                 part_iou = _score_masks(mask_ious, pp, labels)["part"]
-            hyps = None
+            hyps = features = confidence = None
+            network, network_moving = pp, moving
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), predictor.refine_settings.points)
                 masks = _label_masks(labels, data.root, data.ids[i]) if label_masks else (None, None)
@@ -303,6 +324,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                     image, pp, obj.seg_points[r], obj.seg_labels[r], mean, moving, refine, *masks,
                     true_pose=CameraPose.from_dict(meta["pose"]) if "camera" in oracles else None,
                     true_parts=data.moving_links[i] if "part" in oracles else None)
+                features, confidence = predictor.confidence_of(hyps, network, network_moving, mean)
             recall.append(_candidate_recalled(obj, data.moving_links[i], gt, np.random.default_rng([seed, i, 7]),
                                               predictor.refine_settings.points))
             seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
@@ -320,6 +342,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                 answers = [(h.moving_parts, h.motion) for h in hyps] if (name == "ca2t" and hyps) else [(mov, motion)]
                 hits = [is_success(a_mov, data.moving_links[i], a_mot, gt) for a_mov, a_mot in answers[:10]]
                 successes[name].append([any(hits[:1]), any(hits[:3]), any(hits[:10])])
+                if name == "ca2t" and confidence is not None:
+                    confidences.append((confidence, float(hits[0])))
                 if name == "ca2t" and per_sample is not None:
                     first_mov, first = answers[0]
                     axis_err, hinge = joint_errors(first, gt)
@@ -330,7 +354,10 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                         "part_right": bool(np.array_equal(np.asarray(first_mov, bool), data.moving_links[i])),
                         "first_success": next((r + 1 for r, h in enumerate(hits) if h), None),
                         "failure": failure_reason(first_mov, data.moving_links[i], first, gt),
-                        "part_mask_iou": None if part_iou is None else round(part_iou, 4)})
+                        "part_mask_iou": None if part_iou is None else round(part_iou, 4),
+                        "confidence_features": None if features is None else
+                        {k: None if v is None else round(v, 5) for k, v in features.items()},
+                        "confidence": None if confidence is None else round(confidence, 4)})
             if i in keep_at:
                 qualitative.append({"image": image, "pose": CameraPose.from_dict(meta["pose"]),
                                     "points": seg_pts, "gt_moving": gt_moving, "gt": gt,
@@ -351,6 +378,12 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
         table[m] = row
     for k, v in mask_ious.items():   # mean IoU at 64 px of the heads' masks thresholded at 0.5
         table["ca2t"][f"{k}_mask_iou"] = float(np.mean(v)) if v else None
+    # How well the answers' confidence predicts success@1 (None without a calibration).
+    from ..refinement.confidence import calibration_report
+    report = calibration_report(*zip(*confidences)) if confidences else None
+    table["ca2t"]["confidence_ece"] = None if report is None else report["ece"]
+    table["ca2t"]["confidence_brier"] = None if report is None else report["brier"]
+    table["ca2t"]["confidence_report"] = report
     return table, qualitative
 
 

@@ -41,6 +41,9 @@ class Prediction:
     the same in the normalized frame; ``part_probabilities`` (P,) mean P(movable) of each
     candidate's points; ``part_movable_share`` (P,) share of its points called movable;
     ``moving_parts`` (P,) bool; ``face_parts`` (F,) int64 candidate id per face (ids 0..P-1).
+    ``confidence``: the chance that the first hypothesis is right (``refinement.confidence``, in
+    [0, 1]; None without a calibration or with refinement off); ``confidence_features`` what it
+    was computed from.
     """
 
     pose: CameraPose
@@ -54,6 +57,8 @@ class Prediction:
     point_probabilities: np.ndarray = field(default=None, repr=False)  # (P, K) or (F,) per face
     hypotheses: list = field(default_factory=list, repr=False)  # refine.Hypothesis, best first ([] unrefined)
     refine_settings: RefineSettings = field(default=None, repr=False)  # what refinement ran with (None unrefined)
+    confidence: float = None
+    confidence_features: dict = field(default=None, repr=False)
 
     def moving_faces(self) -> np.ndarray:
         """(F,) bool: faces of the moving parts."""
@@ -62,7 +67,8 @@ class Prediction:
     def to_dict(self, faces: bool = True) -> dict:
         """The prediction JSON (``formats.prediction_json``, docs/conventions.md): ``format``,
         ``motion``, ``motion_normalized``, ``pose``, ``parts`` [{``faces``, ``probability``,
-        ``movable_share``, ``moving``}], ``normalization``, ``hypotheses``, ``refine_settings``.
+        ``movable_share``, ``moving``}], ``normalization``, ``hypotheses``, ``refine_settings``,
+        ``confidence``.
         ``faces=False`` leaves out each part's face list (the add-on stores them packed)."""
         from ..formats import prediction_json
         return prediction_json.encode(self, faces)
@@ -109,11 +115,11 @@ class Predictor:
     ``ca2t_core/weights/ca2t_net.pt``). ``points_per_part`` (default config.part_points = 100)
     and ``threshold`` (default config.movable_threshold, 0.5) as in the paper's inference.
     ``refine``: the refinement mode; ``refine_settings``: its tuning values (``RefineSettings``,
-    default the shipped ones); ``critic``: see :attr:`critic`."""
+    default the shipped ones); ``critic``: see :attr:`critic`; ``confidence``: see :attr:`calibrator`."""
 
     def __init__(self, checkpoint=None, device: str = "cpu", points_per_part: int | None = None,
                  threshold: float | None = None, refine="full", critic=None,
-                 refine_settings: RefineSettings = DEFAULT_SETTINGS, mask_estimator=None):
+                 refine_settings: RefineSettings = DEFAULT_SETTINGS, mask_estimator=None, confidence=None):
         import torch
 
         from ..config import Config
@@ -140,6 +146,8 @@ class Predictor:
         self._critic = None
         self._mask_spec = mask_estimator
         self._mask_estimator = None
+        self._confidence_spec = confidence
+        self._calibrator = None
 
     @property
     def critic(self):
@@ -166,6 +174,31 @@ class Predictor:
                 return None
             self._mask_estimator = PartMaskEstimator.load(self._mask_spec)
         return self._mask_estimator
+
+    @property
+    def calibrator(self):
+        """The confidence calibration (``refinement.confidence.Calibrator``) that gives each
+        refined answer its ``confidence``, loaded on first use: ``confidence`` None (the shipped
+        ``ca2t_core/weights/confidence.json`` where it is installed and the network and the
+        critic are the shipped ones it was fitted with, else none), False (none), or a path."""
+        if self._calibrator is None and self._confidence_spec is not False:
+            from ..refinement.confidence import DEFAULT_CONFIDENCE, Calibrator
+            shipped = self.path.resolve() == DEFAULT_WEIGHTS.resolve() and self._critic_spec is None
+            if self._confidence_spec is None and not (shipped and DEFAULT_CONFIDENCE.is_file()):
+                self._confidence_spec = False
+                return None
+            self._calibrator = Calibrator.load(self._confidence_spec)
+        return self._calibrator
+
+    def confidence_of(self, hypotheses, pp: PointPrediction, moving, part_probabilities) -> tuple:
+        """(features, confidence) of the first of the ranked ``hypotheses`` given the network's own
+        answer ``pp`` / ``moving`` (P,) bool / ``part_probabilities`` (P,) before refinement
+        (``refinement.confidence.answer_features``); confidence None without a calibrator or a
+        feature it needs, features None without hypotheses."""
+        from ..refinement.confidence import answer_features
+        features = answer_features(hypotheses, moving, pp.motion.type, pp.type_probability, part_probabilities)
+        calibrator = self.calibrator if features else None
+        return features, None if calibrator is None else calibrator.probability(features)
 
     # ---- the network on normalized points ----------------------------------------------------
     def predict_points(self, image, shape_points, shape_labels, query_points, query_labels) -> PointPrediction:
@@ -311,16 +344,20 @@ class Predictor:
             face_parts_out = parts
         hypotheses, pose = [], self.pose_of(pp.angles)
         mode = self.refine_mode if refine is None else refine_mode_of(refine)
+        features = confidence = None
         if mode != "raw":
             pts, lab = sample_labeled(nv, f, face_parts_out, self.refine_settings.points, rng, areas)
+            network, network_moving = pp, moving
             pp, moving, hypotheses = self.refine_points(image, pp, pts, lab, mean, moving, mode,
                                                         object_mask, part_mask)
             pose = hypotheses[0].pose
+            features, confidence = self.confidence_of(hypotheses, network, network_moving, mean)
         motion = norm.motion_from_normalized(pp.motion).canonical()
         return Prediction(pose=pose, motion=motion, motion_normalized=pp.motion,
                           normalization=norm, part_probabilities=mean, part_movable_share=share,
                           moving_parts=moving, face_parts=face_parts_out, point_probabilities=point_probs,
-                          hypotheses=hypotheses, refine_settings=None if mode == "raw" else self.refine_settings)
+                          hypotheses=hypotheses, refine_settings=None if mode == "raw" else self.refine_settings,
+                          confidence=confidence, confidence_features=features)
 
     # ---- refinement: snap to the part's geometry, render and compare (ca2t_core.refinement.refine) ------
     def refine_points(self, image, pp: PointPrediction, points, labels, part_probabilities, moving,
