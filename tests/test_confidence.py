@@ -54,6 +54,24 @@ def test_a_known_logistic_model_is_recovered_and_calibrated():
     assert cal.fit["n"] == n and cal.fit["successes"] == int(y.sum())
 
 
+def test_cross_validation_penalizes_noise_and_spares_a_real_signal():
+    rng = np.random.default_rng(3)
+
+    def records(n, signal):
+        x = rng.normal(size=(n, len(cf.FEATURES)))
+        z = 3.0 * x[:, 0] - 2.0 * x[:, 1] if signal else np.zeros(n)
+        y = rng.random(n) < _sigmoid(z)
+        return [{"confidence_features": dict(zip(cf.FEATURES, row)), "first_success": 1 if t else None}
+                for row, t in zip(x.tolist(), y)]
+    strong, losses = cf.choose_l2(records(2000, True))
+    assert strong <= 1.0 and set(losses) == set(cf.L2_GRID)
+    noise, _ = cf.choose_l2(records(60, False))
+    assert noise >= 30.0, "eight features of noise on 60 answers: shrink them"
+    cal = cf.fit_calibrator(records(60, False), l2=None)
+    assert cal.l2 == noise and cal.fit["l2_chosen_by"]["folds"] == cf.FOLDS
+    assert max(map(abs, cal.coefficients)) < 0.3
+
+
 def test_calibration_error_and_brier_follow_their_definitions():
     p = np.array([0.05, 0.15, 0.15, 0.95, 0.95, 0.95, 0.95, 1.0])
     y = np.array([0, 0, 1, 1, 1, 1, 0, 1])

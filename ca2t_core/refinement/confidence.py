@@ -11,7 +11,8 @@
 The target is success@1 (docs/conventions.md, Metrics: parts exactly right, type right, axis
 within 0.25 rad, direction included, a revolute joint's true origin within 0.05 of the hinge
 line). The model is a logistic regression on the standardized :data:`FEATURES`, fitted by
-Newton's method with a small L2 penalty (the coefficients stay finite on separable data), from
+Newton's method with an L2 penalty (the coefficients stay finite on separable data; its weight
+chosen by cross-validation on the fit set, :func:`choose_l2`, unless given), from
 the ``confidence_features`` of ``ca2t evaluate --per-sample`` lines and their ``first_success``.
 Fit it on images whose objects the network never trained on (the O-split's val images), and
 measure it elsewhere (:func:`expected_calibration_error`, :func:`brier_score`,
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["BINS", "DEFAULT_CONFIDENCE", "FEATURES", "FORMAT", "L2", "LIKELY_RIGHT", "Calibrator", "answer_features",
-           "brier_score", "calibration_report", "confidence_words", "expected_calibration_error",
+           "brier_score", "calibration_report", "choose_l2", "confidence_words", "expected_calibration_error",
            "fit_calibrator", "fit_logistic", "format_report", "reliability"]
 
 DEFAULT_CONFIDENCE = Path(__file__).resolve().parent.parent / "weights" / "confidence.json"
@@ -39,7 +40,9 @@ FORMAT = "ca2t-confidence/1"
 # The answer is "likely right" from this confidence on; below it the panel says to look further.
 LIKELY_RIGHT = 0.5
 BINS = 10          # equal-width confidence bins of the calibration error and the reliability table
-L2 = 1.0           # penalty on the standardized coefficients (about one sample's worth of evidence)
+L2 = 1.0           # penalty on the standardized coefficients (about one sample's worth of evidence) ...
+L2_GRID = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)   # ... or the one of these cross-validation prefers
+FOLDS = 5
 MARGIN_CAP = 20.0  # a runner-up ranked -inf (nothing of it drawn) is a large margin, not an infinite one
 # What :func:`answer_features` returns, in the calibrator's order.
 FEATURES = (
@@ -212,11 +215,8 @@ class Calibrator:
         return cls.from_dict(d, path)
 
 
-def fit_calibrator(records, names=FEATURES, l2: float = L2, fit: dict = None) -> Calibrator:
-    """The calibrator fitted on ``records``: dicts with ``confidence_features`` and
-    ``first_success`` (the ``ca2t evaluate --per-sample`` lines), success@1 being
-    ``first_success == 1``. Records missing a feature are left out (counted in ``fit``)."""
-    from ..errors import InputError
+def _rows(records, names) -> tuple:
+    """(x (N, D), y (N,), left out): the features and success@1 of the records that have them all."""
     rows, ys, skipped = [], [], 0
     for r in records:
         f = r.get("confidence_features") or {}
@@ -226,19 +226,59 @@ def fit_calibrator(records, names=FEATURES, l2: float = L2, fit: dict = None) ->
             continue
         rows.append([float(v) for v in values])
         ys.append(1.0 if r.get("first_success") == 1 else 0.0)
-    if len(rows) < 2 or len(set(ys)) < 2:
-        raise InputError(f"{len(rows)} samples with confidence features ({skipped} without), "
-                         f"{int(sum(ys))} of them right at the first answer: a fit needs both right and wrong "
-                         "answers (evaluate with refinement on and the critic: `ca2t evaluate --per-sample`)")
-    x, y = np.asarray(rows), np.asarray(ys)
+    return np.asarray(rows, np.float64).reshape(len(rows), len(names)), np.asarray(ys, np.float64), skipped
+
+
+def _standardized_fit(x, y, l2: float) -> tuple:
     mean, scale = x.mean(0), x.std(0)
     scale = np.where(scale > 1e-12, scale, 1.0)
     w, b = fit_logistic((x - mean) / scale, y, l2)
+    return mean, scale, w, b
+
+
+def choose_l2(records, names=FEATURES, grid=L2_GRID, folds: int = FOLDS) -> tuple:
+    """(the penalty of ``grid`` with the least mean log loss over ``folds``-fold
+    cross-validation on ``records``, {penalty: that log loss}). Folds by a fixed permutation, so
+    the choice is the same every run; ties go to the larger penalty."""
+    x, y, _ = _rows(records, names)
+    order = np.random.default_rng(0).permutation(len(y))
+    losses = {}
+    for l2 in grid:
+        total = 0.0
+        for k in range(folds):
+            test = order[k::folds]
+            train = np.setdiff1d(order, test)
+            if len(set(y[train])) < 2:
+                continue
+            mean, scale, w, b = _standardized_fit(x[train], y[train], l2)
+            p = np.clip(_sigmoid(((x[test] - mean) / scale) @ w + b), 1e-9, 1 - 1e-9)
+            total -= float(np.sum(y[test] * np.log(p) + (1 - y[test]) * np.log(1 - p)))
+        losses[float(l2)] = total / max(1, len(y))
+    best = min(sorted(losses, reverse=True), key=lambda l2: losses[l2])
+    return best, losses
+
+
+def fit_calibrator(records, names=FEATURES, l2: float | None = L2, fit: dict = None) -> Calibrator:
+    """The calibrator fitted on ``records``: dicts with ``confidence_features`` and
+    ``first_success`` (the ``ca2t evaluate --per-sample`` lines), success@1 being
+    ``first_success == 1``. Records missing a feature are left out (counted in ``fit``).
+    ``l2`` None: the penalty :func:`choose_l2` picks (recorded in ``fit``)."""
+    from ..errors import InputError
+    x, y, skipped = _rows(records, names)
+    if len(y) < 2 or len(set(y.tolist())) < 2:
+        raise InputError(f"{len(y)} samples with confidence features ({skipped} without), "
+                         f"{int(y.sum())} of them right at the first answer: a fit needs both right and wrong "
+                         "answers (evaluate with refinement on and the critic: `ca2t evaluate --per-sample`)")
+    info = dict(fit or {})
+    if l2 is None:
+        l2, losses = choose_l2(records, names)
+        info["l2_chosen_by"] = {"folds": FOLDS, "cv_log_loss": {str(k): round(v, 5) for k, v in losses.items()}}
+    mean, scale, w, b = _standardized_fit(x, y, l2)
     cal = Calibrator(tuple(names), tuple(map(float, mean)), tuple(map(float, scale)), tuple(map(float, w)), b,
                      float(l2))
     p = cal.probabilities(x)
-    info = {**(fit or {}), "n": len(rows), "successes": int(y.sum()), "left_out": skipped,
-            "ece": expected_calibration_error(p, y), "brier": brier_score(p, y)}
+    info.update({"n": len(y), "successes": int(y.sum()), "left_out": skipped,
+                 "ece": expected_calibration_error(p, y), "brier": brier_score(p, y)})
     return Calibrator(cal.features, cal.mean, cal.scale, cal.coefficients, cal.intercept, cal.l2, info)
 
 
