@@ -223,3 +223,14 @@ def test_the_answer_carries_the_confidence_of_the_calibration_given(weights, ima
     assert raw.confidence is None and raw.to_dict()["confidence"] is None
     with pytest.raises(WeightsError, match="no confidence calibration"):
         Predictor(weights, critic=False, confidence=tmp_path / "none.json").predict(image, v, f)
+
+
+def test_the_shipped_calibration_goes_with_the_shipped_network_and_critic(weights):
+    from ca2t_core.refinement.confidence import DEFAULT_CONFIDENCE, FEATURES, Calibrator
+    assert DEFAULT_CONFIDENCE.is_file(), "ca2t_core/weights/confidence.json ships"
+    shipped = Calibrator.load()
+    assert shipped.features == FEATURES and shipped.fit["n"] >= 50
+    assert Predictor().calibrator == shipped
+    assert Predictor(critic=False).calibrator is None          # fitted with the critic's scores
+    assert Predictor(weights).calibrator is None               # another network: not its calibration
+    assert Predictor(weights, confidence=DEFAULT_CONFIDENCE).calibrator == shipped   # unless asked
