@@ -16,6 +16,9 @@ unrefined), ``refine_settings`` (every tuning value refinement ran with, null un
 ``masks`` (where the object and moving-part masks refinement scored against came from,
 ``{"object": ..., "part": ...}``; not the masks themselves; absent where refinement drew no
 render, and in predictions written before the field, which read the same).
+``confidence`` (the chance that the first hypothesis is right, ``refinement.confidence``; null
+without a calibration or unrefined; a file written before the key reads as null:
+:func:`confidence_of`).
 
 A dict without ``format`` was written before the field existed (a .blend saved by an earlier
 version, an older ``--json``): its fields are the same, so it is read as it is. A ``format`` of
@@ -32,7 +35,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["FORMAT", "FORMAT_NAME", "FORMAT_VERSION", "check", "dumps", "encode", "pack", "packed", "unpack"]
+__all__ = ["FORMAT", "FORMAT_NAME", "FORMAT_VERSION", "check", "confidence_of", "dumps", "encode", "pack", "packed",
+           "unpack"]
 
 FORMAT_NAME = "ca2t-prediction"
 FORMAT_VERSION = 1
@@ -60,7 +64,16 @@ def encode(prediction, faces: bool = True) -> dict:
     masks = getattr(prediction, "masks", None)
     if masks is not None:
         out["masks"] = masks.to_dict()
+    confidence = getattr(prediction, "confidence", None)
+    out["confidence"] = None if confidence is None else float(confidence)
     return out
+
+
+def confidence_of(d: dict):
+    """The prediction's ``confidence`` (float in [0, 1]) or None: null, or a prediction written
+    before the key (an older ``--json``, a .blend saved by an earlier version)."""
+    value = d.get("confidence") if isinstance(d, dict) else None
+    return None if value is None else float(value)
 
 
 def check(d) -> dict:
