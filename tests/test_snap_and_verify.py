@@ -296,7 +296,7 @@ def test_the_predictor_scores_against_the_models_own_masks(cabinet, tmp_path, mo
         seen.append((targets, gain))
         return hyps
     monkeypatch.setattr(R, "_render_and_compare", recording)
-    predictor = Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"))
+    predictor = Predictor(S.tiny_checkpoint(tmp_path / "tiny.pt"), mask_estimator=False)   # the head's masks
     pp = PointPrediction(np.array([pose.azimuth, pose.elevation, pose.inplane]), truth, np.zeros(3), 0.9,
                          object_mask=obj_mask, part_mask=part_mask)
     predictor.refine_points(np.full((128, 128, 3), 128, np.uint8), pp, points, labels,
