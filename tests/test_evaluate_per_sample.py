@@ -278,3 +278,26 @@ def test_per_sample_lines_carry_the_confidence_features_and_evaluate_reports_the
         row = json.loads(table_file.read_text())["ca2t"]
         assert row["confidence_ece"] is None and row["confidence_brier"] is None
     assert "ECE" not in capsys.readouterr().out
+
+
+def test_each_line_names_the_moving_part_mask_refinement_scored_against_and_its_iou(trained, tmp_path):
+    """With the label masks given (``--oracle masks``), the mask refinement scores against is the
+    truth itself: IoU 1 against it, source "given"; without them it is the model's (or none, where
+    the model's was not sure enough), and the table's mean is over the lines that kept one."""
+    data_dir, ck = trained
+    data_root, _ = _with_label_masks(data_dir, tmp_path)
+    ids = load_split(data_root, "all", "val")[:3]
+    predictor = Predictor(ck, critic=False, mask_estimator=False)
+    data = RenderedDataset(data_root, predictor.config, ids, images=False)
+    lines = []
+    table, _ = ev.evaluate(data, predictor, progress=False, refine="full", label_masks=True, per_sample=lines)
+    assert [line["part_mask_source"] for line in lines] == ["given"] * 3
+    assert all(line["scored_part_mask_iou"] == pytest.approx(1.0) for line in lines)
+    assert table["ca2t"]["scored_part_mask_iou"] == pytest.approx(1.0) and table["ca2t"]["scored_part_masks"] == 3
+    lines = []
+    table, _ = ev.evaluate(data, predictor, progress=False, refine="full", per_sample=lines)
+    for line in lines:
+        assert line["part_mask_source"] in ("model", None)
+        assert (line["scored_part_mask_iou"] is None) == (line["part_mask_source"] is None)
+    kept = [line["scored_part_mask_iou"] for line in lines if line["scored_part_mask_iou"] is not None]
+    assert table["ca2t"]["scored_part_masks"] == len(kept)

@@ -78,7 +78,8 @@ ORACLES = ("camera", "masks", "part", "box", "object")
 SUCCESS_KEYS = ("success", "success_top3", "success_top10", "candidate_recall")
 # The keys of docs/conventions.md (the stable form other tools read).
 PER_SAMPLE_KEYS = ("id", "object", "link", "gt_type", "pred_type", "axis_deg", "origin_line", "rot_err",
-                   "part_right", "first_success", "failure", "part_mask_iou", "confidence_features", "confidence")
+                   "part_right", "first_success", "failure", "part_mask_iou", "scored_part_mask_iou",
+                   "part_mask_source", "confidence_features", "confidence")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -208,6 +209,9 @@ def _run(args, json_tmp, grid_tmp, per_sample_tmp=None) -> int:
     if table["ca2t"].get("object_mask_iou") is not None:
         print(f"2D mask heads (IoU at 64 px with the label masks): object {table['ca2t']['object_mask_iou']:.3f}, "
               f"moving part {table['ca2t']['part_mask_iou']:.3f}")
+    if table["ca2t"].get("scored_part_mask_iou") is not None:
+        print(f"the moving-part mask refinement scored against (IoU at 64 px, {table['ca2t']['scored_part_masks']} "
+              f"images that kept one): {table['ca2t']['scored_part_mask_iou']:.3f}")
     row = table["ca2t"]
     print("success@1 / @3 / @10: " + " / ".join(f"{100 * row[k]:.1f}%" for k in SUCCESS_KEYS[:3])
           + f"; candidate recall {100 * row['candidate_recall']:.1f}%"
@@ -274,7 +278,9 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
     successes = {m: [] for m in METHODS}       # per sample: success of the first 1, 3, 10 answers
     recall = []
     confidences = []                          # (confidence, success@1) of the answers that have one
-    mask_ious = {"object": [], "part": []}   # the model's 2D heads against the label masks
+    # the model's 2D heads against the label masks; "scored_part": the moving-part mask refinement
+    # scored against (the estimator's, where it is on), where refinement kept one
+    mask_ious = {"object": [], "part": [], "scored_part": []}
     keep_at = set(np.linspace(0, len(data) - 1, keep).round().astype(int).tolist()) if keep else set()
     qualitative = []
     k = predictor.points_per_part
@@ -315,7 +321,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
             part_iou = None
             if pp.object_mask is not None and labels is not None and not grey:
                 part_iou = _score_masks(mask_ious, pp, labels)["part"]
-            hyps = features = confidence = None
+            hyps = features = confidence = scored = scored_iou = None
             network, network_moving = pp, moving
             if refine != "raw":
                 r = choose(rng, len(obj.seg_points), predictor.refine_settings.points)
@@ -325,6 +331,10 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                     true_pose=CameraPose.from_dict(meta["pose"]) if "camera" in oracles else None,
                     true_parts=data.moving_links[i] if "part" in oracles else None)
                 features, confidence = predictor.confidence_of(hyps, network, network_moving, mean)
+                scored = getattr(pp, "masks", None)
+                if scored is not None and scored.square_part is not None and labels is not None and not grey:
+                    scored_iou = _mask_iou(labels == 2, scored.square_part)
+                    mask_ious["scored_part"].append(scored_iou)
             recall.append(_candidate_recalled(obj, data.moving_links[i], gt, np.random.default_rng([seed, i, 7]),
                                               predictor.refine_settings.points))
             seg = choose(rng, len(obj.seg_points), EVAL_SEG_POINTS)
@@ -355,6 +365,8 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
                         "first_success": next((r + 1 for r, h in enumerate(hits) if h), None),
                         "failure": failure_reason(first_mov, data.moving_links[i], first, gt),
                         "part_mask_iou": None if part_iou is None else round(part_iou, 4),
+                        "scored_part_mask_iou": None if scored_iou is None else round(scored_iou, 4),
+                        "part_mask_source": None if scored is None else scored.part_source,
                         "confidence_features": None if features is None else
                         {k: None if v is None else round(v, 5) for k, v in features.items()},
                         "confidence": None if confidence is None else round(confidence, 4)})
@@ -378,6 +390,7 @@ def evaluate(data, predictor, seed: int = 0, progress: bool = True, keep: int = 
         table[m] = row
     for k, v in mask_ious.items():   # mean IoU at 64 px of the heads' masks thresholded at 0.5
         table["ca2t"][f"{k}_mask_iou"] = float(np.mean(v)) if v else None
+    table["ca2t"]["scored_part_masks"] = len(mask_ious["scored_part"])
     # How well the answers' confidence predicts success@1 (None without a calibration).
     from ..refinement.confidence import calibration_report
     report = calibration_report(*zip(*confidences, strict=True)) if confidences else None
@@ -415,14 +428,19 @@ def _label_masks(labels, root, sid: str):
 def _score_masks(ious: dict, pp, labels) -> dict:
     """Append the IoU of the predicted object / moving-part masks with a sample's label mask
     ``labels`` (0 background, 1 static, 2 moving); returns this sample's {"object", "part"} IoUs."""
-    from ..refinement.render_compare import downsample
     out = {}
     for key, truth, pred in (("object", labels > 0, pp.object_mask), ("part", labels == 2, pp.part_mask)):
-        t, q = downsample(truth.astype(np.float32), 64) >= 0.5, downsample(pred, 64) >= 0.5
-        union = np.logical_or(t, q).sum()
-        out[key] = float(np.logical_and(t, q).sum() / union) if union else 1.0
+        out[key] = _mask_iou(truth, pred)
         ious[key].append(out[key])
     return out
+
+
+def _mask_iou(truth, pred) -> float:
+    """IoU at 64 px of the bool label mask ``truth`` with the [0, 1] map ``pred`` thresholded at 0.5."""
+    from ..refinement.render_compare import downsample
+    t, q = downsample(np.asarray(truth, np.float32), 64) >= 0.5, downsample(pred, 64) >= 0.5
+    union = np.logical_or(t, q).sum()
+    return float(np.logical_and(t, q).sum() / union) if union else 1.0
 
 
 # ---- the photo oracles: the photo greyed outside the true object box or mask ----------------
