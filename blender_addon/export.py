@@ -226,7 +226,32 @@ class EXPORT_SCENE_OT_ca2t_gltf(ResultOperator, bpy.types.Operator, ExportHelper
         return {"FINISHED"}
 
 
-class EXPORT_SCENE_OT_ca2t_urdf(ResultOperator, bpy.types.Operator):
+class _FolderExport:
+    """A result export into a folder ``<object>_<kind>`` picked in the file browser: the URDF and
+    MJCF operators give their ``kind`` and ``write(context, body, folder, overwrite)``."""
+
+    kind = ""
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        if not self.directory:
+            self.report({"ERROR"}, f"choose a folder to write the {self.kind.upper()} into")
+            return {"CANCELLED"}
+        try:
+            body = self.body(context)
+            folder, overwrite = urdf_folder_in(self.directory, body, self.kind)
+            folder = self.write(context, body, folder, overwrite)
+        except (CA2TError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"wrote {folder}")
+        return {"FINISHED"}
+
+
+class EXPORT_SCENE_OT_ca2t_urdf(_FolderExport, ResultOperator, bpy.types.Operator):
     """Export the result as a URDF folder <object>_urdf in the chosen folder with every joint,
     limits from rest to the predicted magnitude, inertials and effort/velocity limits"""
 
@@ -240,26 +265,13 @@ class EXPORT_SCENE_OT_ca2t_urdf(ResultOperator, bpy.types.Operator):
                ("partnet", "PartNet-Mobility", "mobility.urdf in the PartNet-Mobility layout "
                                               "(Y-up meshes; the URDF world is turned 90 degrees)")])
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
+    kind = "urdf"
 
-    def execute(self, context):
-        if not self.directory:
-            self.report({"ERROR"}, "choose a folder to write the URDF into")
-            return {"CANCELLED"}
-        try:
-            body = self.body(context)
-            folder, overwrite = urdf_folder_in(self.directory, body)
-            folder = export_urdf(context, body, folder, overwrite=overwrite, frame=self.frame)
-        except (CA2TError, OSError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"wrote {folder}")
-        return {"FINISHED"}
+    def write(self, context, body, folder, overwrite):
+        return export_urdf(context, body, folder, overwrite=overwrite, frame=self.frame)
 
 
-class EXPORT_SCENE_OT_ca2t_mjcf(ResultOperator, bpy.types.Operator):
+class EXPORT_SCENE_OT_ca2t_mjcf(_FolderExport, ResultOperator, bpy.types.Operator):
     """Export the result as an MJCF folder <object>_mjcf (model.xml and one mesh per link) with
     every joint, limits from rest to the predicted magnitude, for MuJoCo"""
 
@@ -268,23 +280,10 @@ class EXPORT_SCENE_OT_ca2t_mjcf(ResultOperator, bpy.types.Operator):
 
     directory: StringProperty(name="Folder", subtype="DIR_PATH", options=PATH_OPTIONS)
 
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
+    kind = "mjcf"
 
-    def execute(self, context):
-        if not self.directory:
-            self.report({"ERROR"}, "choose a folder to write the MJCF into")
-            return {"CANCELLED"}
-        try:
-            body = self.body(context)
-            folder, overwrite = urdf_folder_in(self.directory, body, "mjcf")
-            folder = export_mjcf(context, body, folder, overwrite=overwrite)
-        except (CA2TError, OSError, ValueError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"wrote {folder}")
-        return {"FINISHED"}
+    def write(self, context, body, folder, overwrite):
+        return export_mjcf(context, body, folder, overwrite=overwrite)
 
 
 classes = (EXPORT_SCENE_OT_ca2t_gltf, EXPORT_SCENE_OT_ca2t_urdf, EXPORT_SCENE_OT_ca2t_mjcf)
