@@ -47,15 +47,28 @@ def cabinet(seed: int = 0, door_width: float = 0.5):
     return ArticulatedObject(f"cabinet_{seed}", "cabinet", links, joints)
 
 
-def transferred_cabinet(checkpoint, photo):
-    """A fresh scene (``fresh_blender(checkpoint)``) whose cabinet, selected and active, was
-    transferred with ``photo``; returns the body."""
+def active_cabinet():
+    """The test cabinet as a mesh object in the scene, selected and active."""
     import bpy
-    fresh_blender(checkpoint)
-    bpy.context.scene.ca2t.image_path = str(photo)
     obj = mesh_object(bpy, cabinet().mesh())
     obj.select_set(True)
     bpy.context.view_layer.objects.active = obj
+    return obj
+
+
+def transferred_cabinet(checkpoint, photo, predictor=None, refine: bool | None = None):
+    """A fresh scene (``fresh_blender(checkpoint)``) whose cabinet, selected and active, was
+    transferred with ``photo``; returns the body. ``predictor``: the one the add-on's cache hands
+    out (default: it loads ``checkpoint``); ``refine``: the scene's Refine setting (default kept)."""
+    import bpy
+    fresh_blender(checkpoint)
+    if predictor is not None:
+        from blender_addon import background
+        background.set_predictor(bpy.context, predictor)
+    bpy.context.scene.ca2t.image_path = str(photo)
+    if refine is not None:
+        bpy.context.scene.ca2t.refine = refine
+    obj = active_cabinet()
     assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
     return obj
 

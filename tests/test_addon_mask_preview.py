@@ -33,16 +33,7 @@ def predictor(files):
 
 
 def _transfer(files, predictor, refine=True):
-    from blender_addon import background
-    S.fresh_blender(files["checkpoint"])
-    background.set_predictor(bpy.context, predictor)
-    bpy.context.scene.ca2t.image_path = str(files["photo"])
-    bpy.context.scene.ca2t.refine = refine
-    obj = S.mesh_object(bpy, S.cabinet().mesh())
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    assert bpy.ops.object.ca2t_transfer() == {"FINISHED"}
-    return obj
+    return S.transferred_cabinet(files["checkpoint"], files["photo"], predictor=predictor, refine=refine)
 
 
 class _Layout:

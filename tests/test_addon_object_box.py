@@ -46,10 +46,7 @@ def recording(files):
 
 
 def _cabinet():
-    obj = S.mesh_object(bpy, S.cabinet().mesh())
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return S.active_cabinet()
 
 
 def _use_box(photo, box):

@@ -85,10 +85,7 @@ def gated(files):
 
 
 def _body():
-    obj = S.mesh_object(bpy, S.cabinet().mesh())
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return S.active_cabinet()
 
 
 def _start(gate):
